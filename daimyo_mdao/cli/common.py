@@ -1,0 +1,86 @@
+"""Helpers shared by the subcommands: common options, JSON output, tables."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from daimyo_mdao.errors import BadInputError
+
+
+def add_design_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--design NAME|FILE`` (default ``baseline``)."""
+    parser.add_argument(
+        "--design", default="baseline", metavar="NAME|FILE",
+        help="design preset (baseline, design1) or JSON file of the 12 design variables",
+    )
+
+
+def add_json_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--json``: exactly one JSON object on stdout and nothing else there."""
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Convert numpy scalars and arrays (recursively) to plain JSON types."""
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        val = float(obj)
+        return val if math.isfinite(val) else None
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def print_json(obj: Any) -> None:
+    """Print one JSON object on stdout."""
+    sys.stdout.write(json.dumps(to_jsonable(obj), indent=1) + "\n")
+    sys.stdout.flush()
+
+
+def print_table(rows: Iterable[tuple[str, Any, str]], title: str | None = None) -> None:
+    """Print ``name value unit`` rows as an aligned table on stdout."""
+    rows = list(rows)
+    if title:
+        print(title)
+    width = max((len(r[0]) for r in rows), default=4)
+    for name, value, unit in rows:
+        if isinstance(value, float):
+            text = f"{value: .6g}"
+        else:
+            text = str(value)
+        print(f"  {name:<{width}}  {text:>14}  {unit}")
+
+
+def writable_dir(path: str | Path) -> Path:
+    """Create ``path`` if needed and check that it is a writable folder."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise BadInputError(f"{str(p)!r} exists and is not a folder")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        probe = p / ".daimyo_write_probe"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise BadInputError(f"cannot write to folder {str(p)!r}: {exc.strerror}") from None
+    return p
+
+
+def progress(message: str) -> None:
+    """Write one progress line on stderr."""
+    sys.stderr.write(message + "\n")
+    sys.stderr.flush()
