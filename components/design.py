@@ -233,7 +233,9 @@ def validate_design(design: Mapping[str, float], check_bounds: bool = True) -> N
         if float(design[n]) <= 0.0:
             raise BadInputError(f"design variable {n} must be a positive chord, got {design[n]:g}")
     if not float(design["y_fus"]) > 0.0:
-        raise BadInputError(f"y_fus must be > 0 (inner panel of zero width), got {design['y_fus']:g}")
+        raise BadInputError(
+            f"y_fus must be > 0 (inner panel of zero width), got {design['y_fus']:g}"
+        )
     if not float(design["y_fus"]) < float(design["y_tip"]):
         raise BadInputError(
             f"y_fus ({design['y_fus']:g}) must be < y_tip ({design['y_tip']:g}): "

@@ -1,0 +1,1 @@
+"""Drivers of the framework: the DAIMYO Bayesian-optimisation driver."""

@@ -1,0 +1,1 @@
+"""Surrogates: kriging export, GP classifier, acquisition functions."""
