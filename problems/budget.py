@@ -1,0 +1,150 @@
+"""Computational budgets of the DAIMYO run, as frozen dataclasses.
+
+A budget fixes every knob that trades run time for fidelity. Two are named:
+
+``quick``
+    The default of ``make run``: finishes within about ten minutes on a
+    2-core machine and still shows a real Pareto front (small DoE, few
+    Monte Carlo samples, a small tuning budget).
+``paper``
+    The paper's settings: Sobol DoE of 11 d - 5 = 127 designs, up to 200 BO
+    iterations, stop at 0.1 % of the first iteration's improvement, the
+    paper's 100-state aero DoE and its tuning loop.
+
+Other budgets come from a TOML file whose keys are the field names below
+(``name`` optional); unknown keys, wrong types and out-of-range values are
+bad input.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from daimyo_mdao.errors import BadInputError
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Every knob of one DAIMYO run.
+
+    Attributes
+    ----------
+    name : str
+        Label written to ``summary.json``.
+    n_initial : int
+        Designs of the outer Sobol DoE (paper: 11 d - 5 = 127).
+    max_iterations : int
+        Outer BO iterations after the DoE (paper: 200).
+    stop_fraction : float
+        Stop when the maximum acquisition drops below this fraction of its
+        first-iteration value (paper: 0.001).
+    batch_size : int
+        Proposals per outer BO iteration (q); evaluated in parallel under MPI.
+    n_samples : int
+        Monte Carlo samples of the emulator's stochasticity per design (UP).
+    tuning_initial : int
+        Sobol DoE size of the inner gain-tuning BO.
+    tuning_iterations : int
+        Iterations of the inner gain-tuning BO after its DoE.
+    tuning_samples : int
+        Monte Carlo samples per gain candidate during tuning (common random
+        numbers; the final UP uses ``n_samples``).
+    aero_doe : int
+        AVL states sampled per design for the force/moment surrogates (paper: 100).
+    trajectory_nodes : int
+        Node count of each mission's reference grid.
+    """
+
+    name: str = "custom"
+    n_initial: int = 8
+    max_iterations: int = 8
+    stop_fraction: float = 1e-3
+    batch_size: int = 1
+    n_samples: int = 8
+    tuning_initial: int = 8
+    tuning_iterations: int = 6
+    tuning_samples: int = 4
+    aero_doe: int = 100
+    trajectory_nodes: int = 101
+
+    def __post_init__(self) -> None:
+        """Validate every field."""
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.type in ("int", int):
+                if isinstance(v, bool) or not isinstance(v, int):
+                    raise BadInputError(f"budget field {f.name} must be an integer, got {v!r}")
+            elif f.type in ("float", float):
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    raise BadInputError(f"budget field {f.name} must be a finite number, got {v!r}")
+            elif f.type in ("str", str) and not isinstance(v, str):
+                raise BadInputError(f"budget field {f.name} must be a string, got {v!r}")
+        minimum = {
+            "n_initial": 2, "max_iterations": 0, "batch_size": 1, "n_samples": 2,
+            "tuning_initial": 2, "tuning_iterations": 0, "tuning_samples": 1, "aero_doe": 20,
+            "trajectory_nodes": 21,
+        }
+        for k, lo in minimum.items():
+            if getattr(self, k) < lo:
+                raise BadInputError(f"budget field {k} must be >= {lo}, got {getattr(self, k)}")
+        if not 0.0 <= self.stop_fraction < 1.0:
+            raise BadInputError(f"budget field stop_fraction must lie in [0, 1), got "
+                                f"{self.stop_fraction}")
+
+    @classmethod
+    def quick(cls) -> "Budget":
+        """Return the ``quick`` budget (the default of ``make run``)."""
+        return cls(name="quick", n_initial=10, max_iterations=10, n_samples=6,
+                   tuning_initial=6, tuning_iterations=4, tuning_samples=3, aero_doe=60)
+
+    @classmethod
+    def paper(cls) -> "Budget":
+        """Return the paper's budget (hours of run time)."""
+        return cls(name="paper", n_initial=11 * 12 - 5, max_iterations=200, stop_fraction=1e-3,
+                   n_samples=16, tuning_initial=12, tuning_iterations=24, tuning_samples=8,
+                   aero_doe=100)
+
+    @classmethod
+    def tiny(cls) -> "Budget":
+        """Return a minimal budget for smoke tests (seconds, not a meaningful front)."""
+        return cls(name="tiny", n_initial=3, max_iterations=1, n_samples=2, tuning_initial=2,
+                   tuning_iterations=0, tuning_samples=1, aero_doe=30, trajectory_nodes=41)
+
+    @classmethod
+    def named(cls, spec: str | Path) -> "Budget":
+        """Return a named budget (``quick``, ``paper``, ``tiny``) or load a TOML file."""
+        if isinstance(spec, str) and spec in ("quick", "paper", "tiny"):
+            return getattr(cls, spec)()
+        path = Path(spec)
+        if path.suffix.lower() != ".toml" and not path.exists():
+            raise BadInputError(f"unknown budget {str(spec)!r}; choose quick, paper or a "
+                                "TOML file")
+        return cls.from_toml(path)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "Budget":
+        """Load a budget from a TOML file of field names (see the class docstring)."""
+        path = Path(path)
+        try:
+            raw = path.read_bytes()
+        except OSError as exc:
+            raise BadInputError(f"cannot read budget file {str(path)!r}: {exc.strerror}") from None
+        try:
+            data: dict[str, Any] = tomllib.loads(raw.decode("utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise BadInputError(f"budget file {str(path)!r} is not valid TOML: {exc}") from None
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise BadInputError(f"unknown budget field(s) in {str(path)!r}: {', '.join(unknown)}")
+        data.setdefault("name", path.stem)
+        return cls(**data)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the budget as a plain dictionary."""
+        return dataclasses.asdict(self)
