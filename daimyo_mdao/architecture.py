@@ -46,7 +46,7 @@ DRIVER_KINDS: frozenset[str] = frozenset({"optimization", "suboptimization", "do
 
 @dataclass(frozen=True)
 class Block:
-    """One block of the architecture (a diagonal entry of the XDSM).
+    r"""One block of the architecture (a diagonal entry of the XDSM).
 
     Parameters
     ----------
@@ -56,7 +56,7 @@ class Block:
         letter (a valid OpenMDAO subsystem name and TikZ node name).
     label : str or tuple of str
         LaTeX math-mode text shown in the block; a tuple gives one line each.
-        Use ``\\text{...}`` for upright words.
+        Use ``\text{...}`` for upright words.
     kind : str
         One of :data:`BLOCK_KINDS`.
     stack : bool
@@ -248,12 +248,12 @@ class Architecture:
         return self._index[name]
 
     def inputs_of(self, name: str) -> tuple[DataFlow, ...]:
-        """Data flows (including architecture inputs) that end at block ``name``."""
+        """Return the data flows (architecture inputs included) ending at block ``name``."""
         self.block(name)
         return tuple(f for f in self.flows if f.target == name)
 
     def outputs_of(self, name: str) -> tuple[DataFlow, ...]:
-        """Data flows (including final outputs) that start at block ``name``."""
+        """Return the data flows (final outputs included) starting at block ``name``."""
         self.block(name)
         return tuple(f for f in self.flows if f.source == name)
 

@@ -18,6 +18,8 @@ from daimyo_mdao.errors import BadInputError
 #: Subcommand modules of this package, in the order ``--help`` lists them.
 SUBCOMMANDS: tuple[str, ...] = (
     "geometry",
+    "xdsm",
+    "n2",
 )
 
 

@@ -1,0 +1,60 @@
+"""``daimyo n2``: OpenMDAO's N2 diagram (HTML) of the assembled DAIMYO model."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from pathlib import Path
+
+from daimyo_mdao.cli.common import add_json_option, print_json, progress, writable_dir
+
+#: Module whose ``build_problem()`` assembles the outer model.
+PROBLEM_MODULE = "daimyo_mdao.problems.daimyo_tailsitter"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register the subcommand."""
+    p = sub.add_parser(
+        "n2", help="write OpenMDAO's N2 diagram of the assembled model (HTML)",
+        description="Assemble the DAIMYO problem (build_problem, then setup; nothing is run) "
+                    "and write OpenMDAO's N2 viewer as one HTML file.",
+    )
+    p.add_argument("--out", default="n2.html", metavar="FILE",
+                   help="output HTML file (default: n2.html)")
+    add_json_option(p)
+    p.set_defaults(run=run)
+
+
+def _build_problem():
+    """Import ``build_problem`` lazily; ``None`` if the problem module is not there."""
+    try:
+        module = importlib.import_module(PROBLEM_MODULE)
+    except ModuleNotFoundError as exc:
+        if exc.name in (PROBLEM_MODULE, PROBLEM_MODULE.rsplit(".", 1)[0]):
+            return None
+        raise
+    return getattr(module, "build_problem", None)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute the subcommand."""
+    import openmdao.api as om
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".html", ".htm"):
+        out = out.with_name(out.name + ".html")
+    writable_dir(out.parent if str(out.parent) else ".")
+    build_problem = _build_problem()
+    if build_problem is None:
+        progress(f"error: the assembled problem is not available: {PROBLEM_MODULE} with "
+                 "build_problem() is missing from this installation")
+        return 1
+    progress("assembling the problem (setup only, nothing is run) ...")
+    prob = build_problem()
+    prob.setup()
+    om.n2(prob, outfile=str(out), show_browser=False, display_in_notebook=False)
+    if args.json:
+        print_json({"file": str(out)})
+    else:
+        print(out)
+    return 0

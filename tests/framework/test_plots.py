@@ -1,0 +1,201 @@
+"""Result plots: every figure is written as PNG and PDF and draws what it is given."""
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from daimyo_mdao import plots
+from daimyo_mdao.components.design import DESIGN_VARIABLES, preset_design
+from daimyo_mdao.components.geometry import geometry_and_mass
+
+MISSIONS = ("cruise", "turn", "takeoff", "landing")
+
+
+@pytest.fixture
+def captured(monkeypatch):
+    """Keep every figure the plot functions save, to inspect what was drawn."""
+    figs = []
+    original = plots._save
+
+    def save(fig, path):
+        figs.append(fig)
+        return original(fig, path)
+
+    monkeypatch.setattr(plots, "_save", save)
+    return figs
+
+
+def _assert_written(paths, base):
+    assert [p.name for p in paths] == [base + ".png", base + ".pdf"]
+    png, pdf = paths
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5_000
+    assert pdf.read_bytes()[:5] == b"%PDF-" and pdf.stat().st_size > 2_000
+
+
+def _front(mean, var, ok):
+    idx = []
+    for i in range(mean.size):
+        if not ok[i]:
+            continue
+        dominated = ok & (mean <= mean[i]) & (var <= var[i]) & ((mean < mean[i]) | (var < var[i]))
+        if not dominated.any():
+            idx.append(i)
+    return idx
+
+
+# ---------------------------------------------------------------- Pareto
+
+def test_pareto_writes_png_and_pdf_and_draws_the_staircase(tmp_path, captured):
+    rng = np.random.default_rng(3)
+    mean = rng.uniform(80.0, 120.0, 30)
+    var = rng.uniform(1.0, 30.0, 30)
+    ok = rng.random(30) > 0.2
+    mean[np.flatnonzero(~ok)[:2]] = np.nan          # failed without objective values
+    idx = _front(mean, var, ok)
+    paths = plots.plot_pareto(mean, var, ok, idx, (100.0, 15.0), tmp_path / "pareto.png")
+    _assert_written(paths, "pareto")
+    ax = captured[0].axes[0]
+    stair = ax.lines[0].get_xydata()
+    # Staircase through the front, sorted by mean: x non-decreasing, y non-increasing.
+    assert np.all(np.diff(stair[:, 0]) >= 0) and np.all(np.diff(stair[:, 1]) <= 0)
+    pm = np.sort(mean[idx])
+    assert stair[0, 0] == pytest.approx(pm[0]) and stair[-1, 0] == pytest.approx(pm[-1])
+    labels = ax.get_legend_handles_labels()[1]
+    n_failed = int((~ok).sum())
+    assert f"failed ({n_failed}, 2 without values)" in labels
+    assert "baseline" in labels and f"Pareto set ({len(idx)})" in labels
+
+
+def test_pareto_checks_its_inputs(tmp_path):
+    with pytest.raises(ValueError, match="same length"):
+        plots.plot_pareto([1, 2], [1], [True, True], [], None, tmp_path / "p")
+    with pytest.raises(ValueError, match="outside"):
+        plots.plot_pareto([1, 2], [1, 2], [True, True], [5], None, tmp_path / "p")
+
+
+def test_pareto_without_front_or_baseline(tmp_path):
+    paths = plots.plot_pareto([1.0, 2.0], [2.0, 1.0], [False, False], [], None,
+                              tmp_path / "sub" / "empty", log_variance=True)
+    _assert_written(paths, "empty")
+
+
+# ---------------------------------------------------------------- planforms
+
+def test_planform_outline_matches_the_geometry():
+    for name in ("baseline", "design1"):
+        d = preset_design(name)
+        geo = geometry_and_mass(d)
+        o = plots.planform_outline(d)
+        # Tip: leading edge at (y_tip, x_tip), chord c_tip (hand values from the design).
+        assert o.leading_edge[2] == pytest.approx([d["y_tip"], d["x_tip"]])
+        assert o.trailing_edge[2, 1] - o.leading_edge[2, 1] == pytest.approx(d["c_tip"])
+        assert o.leading_edge[1] == pytest.approx([d["y_fus"], d["x_fus"]])
+        assert o.trailing_edge[0] == pytest.approx([0.0, d["c_sym"]])
+        np.testing.assert_allclose(o.trailing_edge[:, 1] - o.leading_edge[:, 1], geo["chord"])
+        # Hinge line at f_con of the chord over the outer panel.
+        np.testing.assert_allclose(
+            o.hinge_line[:, 1],
+            [d["x_fus"] + d["f_con"] * d["c_fus"], d["x_tip"] + d["f_con"] * d["c_tip"]])
+        # Propeller: leading edge of the middle of the outer panel.
+        assert o.propeller == pytest.approx(
+            [0.5 * (d["y_fus"] + d["y_tip"]), 0.5 * (d["x_fus"] + d["x_tip"])])
+        assert o.propeller[0] == pytest.approx(geo["lT_y"])
+        assert o.cog == pytest.approx([0.0, geo["x_cog"]])
+        # Area of the drawn half outline (shoelace) = S / 2.
+        poly = o.polygon()
+        area = 0.5 * abs(np.sum(poly[:-1, 0] * poly[1:, 1] - poly[1:, 0] * poly[:-1, 1]))
+        assert area == pytest.approx(0.5 * geo["S"], rel=1e-12)
+
+
+def test_plot_planforms_draws_the_designs_and_bounds(tmp_path, captured):
+    lower = {n: s.lower for n, s in DESIGN_VARIABLES.items()}
+    upper = {n: s.upper for n, s in DESIGN_VARIABLES.items()}
+    designs = {"baseline": preset_design("baseline"), "design 1": preset_design("design1")}
+    paths = plots.plot_planforms(designs, (lower, upper), tmp_path / "planforms")
+    _assert_written(paths, "planforms")
+    fig = captured[0]
+    visible = [ax for ax in fig.axes if ax.get_visible()]
+    assert [ax.get_title() for ax in visible] == [
+        "lower bound design", "upper bound design", "baseline", "design 1"]
+    for ax, d in zip(visible, [lower, upper, *designs.values()]):
+        outline = ax.lines[0].get_xydata()           # (y, x): LE out, TE back, closed
+        geo = geometry_and_mass(d, check_bounds=False)
+        assert outline[2] == pytest.approx([geo["y_le"][2], geo["x_le"][2]])
+        tip_chord = outline[3, 1] - outline[2, 1]
+        assert tip_chord == pytest.approx(geo["chord"][2])
+        assert outline[3, 0] == pytest.approx(d["y_tip"])
+        hinge = ax.lines[1].get_xydata()
+        assert hinge[1, 1] == pytest.approx(d["x_tip"] + d["f_con"] * d["c_tip"])
+        assert ax.get_ylim()[0] > ax.get_ylim()[1]    # x (aft) grows downwards
+    # The baseline is overlaid on the other panels (last line), not on its own.
+    assert visible[3].lines[-1].get_linestyle() == ":"
+    assert visible[2].lines[-1].get_linestyle() != ":"
+
+
+def test_draw_planform_on_own_axes():
+    fig = Figure()
+    ax = fig.add_subplot()
+    o = plots.planform_outline(preset_design("baseline"))
+    plots.draw_planform(ax, o)
+    np.testing.assert_allclose(ax.lines[0].get_xydata(), o.polygon())
+
+
+# ---------------------------------------------------------------- convergence
+
+def test_convergence_mapping_and_array(tmp_path, captured):
+    rng = np.random.default_rng(1)
+    hv = np.maximum.accumulate(rng.random(25))
+    best = np.minimum.accumulate(rng.uniform(50, 150, (25, 2)), axis=0)
+    p1 = plots.plot_convergence(hv, {"mean": best[:, 0], "variance": best[:, 1]},
+                                tmp_path / "conv", n_initial=8)
+    _assert_written(p1, "conv")
+    p2 = plots.plot_convergence(hv, best, tmp_path / "conv2.pdf")
+    _assert_written(p2, "conv2")
+    f1, f2 = captured
+    assert len(f1.axes) == len(f2.axes) == 3
+    np.testing.assert_allclose(f1.axes[0].lines[0].get_ydata(), hv)
+    np.testing.assert_allclose(f1.axes[2].lines[0].get_ydata(), best[:, 1])
+    assert f1.axes[1].get_ylabel() == "best mean"
+    assert f2.axes[1].get_ylabel() == "best objective 1"
+
+
+# ---------------------------------------------------------------- reality gap
+
+def _gap_table(rng):
+    return {
+        design: {
+            m: {"rms_position_error": rng.random(), "rms_position_error_std": 0.1 * rng.random(),
+                "max_position_error": 2 * rng.random(), "rms_attitude_error": 0.1 * rng.random(),
+                "thrust_integral_difference": rng.normal()}
+            for m in MISSIONS
+        }
+        for design in ("baseline", "D1", "D2")
+    }
+
+
+def test_reality_gap_nested_and_rows_agree(tmp_path, captured):
+    table = _gap_table(np.random.default_rng(2))
+    paths = plots.plot_reality_gap(table, tmp_path / "gap")
+    _assert_written(paths, "gap")
+    rows = [{"design": d, "mission": m, **v} for d, per in table.items() for m, v in per.items()]
+    plots.plot_reality_gap(rows, tmp_path / "gap_rows")
+    f1, f2 = captured
+    panels = [ax for ax in f1.axes if ax.get_visible()]
+    assert len(panels) == 4                         # four metrics present
+    assert panels[0].get_ylabel().startswith("RMS position")
+    heights = [[p.get_height() for p in ax.patches] for ax in panels]
+    heights2 = [[p.get_height() for p in ax.patches] for ax in f2.axes if ax.get_visible()]
+    np.testing.assert_allclose(heights, heights2)
+    # Bars grouped by design, in mission order; attitude shown in degrees.
+    expected = [table["D1"][m]["rms_attitude_error"] * 180 / np.pi for m in MISSIONS]
+    np.testing.assert_allclose(heights[2][4:8], expected)
+    expected_pos = [table["baseline"][m]["rms_position_error"] for m in MISSIONS]
+    np.testing.assert_allclose(heights[0][:4], expected_pos)
+
+
+def test_reality_gap_rejects_empty(tmp_path):
+    with pytest.raises(ValueError, match="empty"):
+        plots.plot_reality_gap({}, tmp_path / "g")
+    with pytest.raises(ValueError, match="no numeric metric"):
+        plots.plot_reality_gap([{"design": "a", "mission": "cruise", "note": "x"}],
+                               tmp_path / "g")
