@@ -1,0 +1,240 @@
+"""``daimyo trajectory``: boundary-condition pre-problem and flat B-spline OCP per mission."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from daimyo_mdao.cli.common import (
+    add_design_option,
+    add_json_option,
+    print_json,
+    progress,
+    writable_dir,
+)
+from daimyo_mdao.errors import BadInputError
+
+#: Choices of ``--mission``.
+MISSION_CHOICES = ("cruise", "turn", "takeoff", "landing", "all")
+
+#: Columns of ``DIR/<mission>.csv`` (DESIGN.md "Trajectory files").
+CSV_COLUMNS = (
+    "t", "x", "y", "z", "psi", "phi", "theta", "vx", "vy", "vz",
+    "omega_x", "omega_y", "omega_z", "T1", "T2", "delta1", "delta2",
+)
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register the subcommand."""
+    p = sub.add_parser(
+        "trajectory",
+        help="optimal reference trajectories (pre-problem + flat B-spline OCP) per mission",
+        description="Solve the boundary-condition pre-problem and the flatness-based B-spline "
+                    "trajectory optimisation of each mission with the low-fidelity model.",
+    )
+    add_design_option(p)
+    add_json_option(p)
+    p.add_argument("--mission", default="all", choices=MISSION_CHOICES,
+                   help="mission to solve (default: all)")
+    p.add_argument("--save", metavar="DIR", default=None,
+                   help="write DIR/<mission>.csv (t, state, inputs; SI, rad)")
+    p.add_argument("--plot", metavar="FILE", default=None,
+                   help="write a figure (position, attitude, rates, inputs with limits)")
+    p.add_argument("--lf-coefficients", metavar="FILE", default=None,
+                   help="JSON object with m I_xx I_yy I_zz lT_y K_L K_D K_phi K_theta K_psi "
+                        "(SI) replacing the geometry and aero blocks")
+    p.set_defaults(run=run)
+
+
+def load_lf_coefficients(path: str | Path):
+    """Read and validate a ``--lf-coefficients`` file.
+
+    Parameters
+    ----------
+    path : str or Path
+        JSON object with the ten coefficients (SI).
+
+    Returns
+    -------
+    LFCoefficients
+        The coefficients.
+
+    Raises
+    ------
+    BadInputError
+        Unreadable, not JSON, not an object, missing, unknown or non-physical values.
+    """
+    from daimyo_mdao.components.flatness import LFCoefficients
+
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise BadInputError(
+            f"cannot read low-fidelity coefficient file {str(p)!r}: {exc.strerror}"
+        ) from None
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise BadInputError(
+            f"low-fidelity coefficient file {str(p)!r} is not valid JSON: {exc.msg}"
+        ) from None
+    if not isinstance(obj, dict):
+        raise BadInputError(f"low-fidelity coefficient file {str(p)!r} must hold a JSON object")
+    return LFCoefficients.from_mapping(obj)
+
+
+def _check_plot_path(path: str) -> Path:
+    p = Path(path)
+    if p.exists() and p.is_dir():
+        raise BadInputError(f"--plot {path!r} is a folder; give a file name")
+    parent = p.parent if str(p.parent) else Path(".")
+    if parent.exists() and not parent.is_dir():
+        raise BadInputError(f"--plot folder {str(parent)!r} is not a folder")
+    return p
+
+
+def mission_record(sol) -> dict[str, Any]:
+    """JSON record of one solved mission (DESIGN.md ``trajectory`` keys)."""
+    ref = sol.reference
+    xi0, xi1 = ref.xi[0], ref.xi[-1]
+    return {
+        "T": ref.T,
+        "p_in": xi0[0:3], "p_out": xi1[0:3],
+        "q_in": xi0[3:6], "q_out": xi1[3:6],
+        "v_in": xi0[6:9], "v_out": xi1[6:9],
+        "omega_in": xi0[9:12], "omega_out": xi1[9:12],
+        "thrust_integral": ref.thrust_integral,
+        "objective": ref.objective,
+        "feasible": bool(ref.feasible),
+        "solve_time_s": ref.solve_time_s,
+    }
+
+
+def write_csv(ref, path: Path) -> None:
+    """Write one reference trajectory as ``CSV_COLUMNS`` (one row per node)."""
+    data = np.column_stack([ref.t, ref.xi, ref.u])
+    np.savetxt(path, data, delimiter=",", header=",".join(CSV_COLUMNS), comments="",
+               fmt="%.10g")
+
+
+def plot_references(refs: list, path: Path) -> Path:
+    """Figure of position, attitude, body rates and inputs per mission with the limits.
+
+    Parameters
+    ----------
+    refs : list of ReferenceTrajectory
+        One column per mission.
+    path : Path
+        Output file; the suffix selects the format (``.png`` when none).
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from daimyo_mdao.components.missions import DELTA_MAX, T_MAX, T_MIN
+
+    if not path.suffix:
+        path = path.with_suffix(".png")
+    ncol = len(refs)
+    fig = Figure(figsize=(3.6 * ncol + 0.6, 11.0), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(5, ncol, squeeze=False, sharex="col")
+    deg = 180.0 / math.pi
+    for j, ref in enumerate(refs):
+        t = ref.t
+        ax = axes[:, j]
+        for k, lab in enumerate(("x", "y", "z")):
+            ax[0].plot(t, ref.xi[:, k], label=lab)
+        for k, lab in enumerate(("psi", "phi", "theta")):
+            ax[1].plot(t, ref.xi[:, 3 + k] * deg, label=lab)
+        for k, lab in enumerate(("omega_x", "omega_y", "omega_z")):
+            ax[2].plot(t, ref.xi[:, 9 + k] * deg, label=lab)
+        ax[3].plot(t, ref.u[:, 0], label="T1 (left)")
+        ax[3].plot(t, ref.u[:, 1], "--", label="T2 (right)")
+        for lim in (T_MIN, T_MAX):
+            ax[3].axhline(lim, color="k", lw=0.8, ls=":")
+        ax[4].plot(t, ref.u[:, 2] * deg, label="delta1 (right)")
+        ax[4].plot(t, ref.u[:, 3] * deg, "--", label="delta2 (left)")
+        for lim in (-DELTA_MAX, DELTA_MAX):
+            ax[4].axhline(lim * deg, color="k", lw=0.8, ls=":")
+        ax[0].set_title(f"{ref.mission}  (T = {ref.T:.2f} s, "
+                        f"{ref.thrust_integral:.1f} N s)", fontsize=10)
+        ax[4].set_xlabel("t [s]")
+        if j == 0:
+            for a, lab in zip(ax, ("position [m]", "attitude [deg]", "body rates [deg/s]",
+                                   "thrust [N]", "elevons [deg]")):
+                a.set_ylabel(lab)
+        for a in ax:
+            a.grid(True, lw=0.3)
+        if j == ncol - 1:
+            for a in ax:
+                a.legend(fontsize=7, loc="best")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    return path
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute the subcommand."""
+    from daimyo_mdao.components.design import load_design
+    from daimyo_mdao.components.flat_ocp import lf_coefficients_for_design, solve_mission_full
+    from daimyo_mdao.components.missions import MISSION_NAMES
+
+    # validate everything before any work or any file is written
+    if args.lf_coefficients is not None:
+        coeffs = load_lf_coefficients(args.lf_coefficients)
+        source = f"file {args.lf_coefficients}"
+    else:
+        design = load_design(args.design)
+        coeffs = None
+        source = f"design {args.design} (geometry and AVL aero blocks)"
+    out_dir = writable_dir(args.save) if args.save is not None else None
+    plot_path = _check_plot_path(args.plot) if args.plot is not None else None
+    names = MISSION_NAMES if args.mission == "all" else (args.mission,)
+
+    if coeffs is None:
+        progress(f"trajectory: low-fidelity coefficients of {source} ...")
+        coeffs = lf_coefficients_for_design(design)
+    sols = []
+    for name in names:
+        progress(f"trajectory: {name} ...")
+        sol = solve_mission_full(name, coeffs, raise_on_failure=False)
+        progress(f"trajectory: {name}: T = {sol.reference.T:.3f} s, thrust integral "
+                 f"{sol.reference.thrust_integral:.3f} N s, "
+                 f"{'feasible' if sol.reference.feasible else 'INFEASIBLE: ' + sol.message}, "
+                 f"{sol.reference.solve_time_s:.2f} s")
+        sols.append(sol)
+    if out_dir is not None:
+        for sol in sols:
+            write_csv(sol.reference, out_dir / f"{sol.reference.mission}.csv")
+        progress(f"trajectory: wrote {len(sols)} CSV file(s) to {out_dir}")
+    if plot_path is not None:
+        written = plot_references([s.reference for s in sols], plot_path)
+        progress(f"trajectory: wrote {written}")
+    record = {
+        "missions": {s.reference.mission: mission_record(s) for s in sols},
+        "lf_coefficients": coeffs.to_dict(),
+    }
+    if args.json:
+        print_json(record)
+    else:
+        print(f"reference trajectories ({source})")
+        hdr = f"  {'mission':<8} {'T [s]':>7} {'speed in/out [m/s]':>19} " \
+              f"{'thrust int. [N s]':>17} {'objective':>10} {'feasible':>8} {'time [s]':>8}"
+        print(hdr)
+        for s in sols:
+            r = s.reference
+            sp = f"{np.linalg.norm(r.xi[0, 6:9]):.2f}/{np.linalg.norm(r.xi[-1, 6:9]):.2f}"
+            print(f"  {r.mission:<8} {r.T:>7.3f} {sp:>19} {r.thrust_integral:>17.3f} "
+                  f"{r.objective:>10.3e} {str(bool(r.feasible)):>8} {r.solve_time_s:>8.2f}")
+    return 0 if all(s.reference.feasible for s in sols) else 1
