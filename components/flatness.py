@@ -64,7 +64,9 @@ COEFF_UNITS: dict[str, str] = {
 }
 
 _STRICTLY_POSITIVE = ("m", "I_xx", "I_yy", "I_zz", "lT_y", "K_L", "K_phi", "K_theta")
-_NON_NEGATIVE = ("K_D", "K_psi")
+# K_psi (yaw per differential elevon) may take either sign: AVL gives a small adverse
+# (negative) value for some planforms, and the allocation only uses K_psi / K_phi.
+_NON_NEGATIVE = ("K_D",)
 
 #: Names of the flat-map node inputs ``z`` (15 per node).
 FLAT_INPUT_NAMES: tuple[str, ...] = (
@@ -130,7 +132,8 @@ class LFCoefficients:
         ------
         BadInputError
             A key is missing or unknown, a value is not a finite number, or breaks
-            ``m, I, lT_y, K_L, K_phi, K_theta > 0`` or ``K_D, K_psi >= 0``.
+            ``m, I, lT_y, K_L, K_phi, K_theta > 0`` or ``K_D >= 0`` (``K_psi`` may
+            take either sign).
         """
         if not isinstance(d, Mapping):
             raise BadInputError("low-fidelity coefficients must be a JSON object / mapping")

@@ -20,6 +20,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "geometry",
     "xdsm",
     "n2",
+    "aero",
     "trajectory",
 )
 
