@@ -22,6 +22,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "n2",
     "aero",
     "trajectory",
+    "fly",
 )
 
 

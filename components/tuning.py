@@ -1,0 +1,370 @@
+"""Control tuning: the paper's feedback control problem (FCP, Eq. fcp) as a subproblem.
+
+``k* = argmin_k  E_eps[ sum_missions int_0^T l_FCP dt ]`` with
+``l_FCP = w4 |xi* - xi|^2 + w5 |du/dt|^2``, ``w4 = 0.1``, ``w5 = 1.0`` (Eq. l_FCD),
+flown in the reality emulator (:class:`~daimyo_mdao.components.emulator.EmulatorComp`)
+and propagated over the Monte Carlo samples with common random numbers
+(:class:`~daimyo_mdao.uncertainty.MonteCarloUPComp`). The six gains are tuned
+within the paper's bounds by the framework's Bayesian optimisation in
+single-objective form (:class:`~daimyo_mdao.drivers.DaimyoBODriver`, as the paper
+does), and the inner problem is wrapped by the nesting helper
+(:class:`~daimyo_mdao.nesting.SubproblemComp`), so
+
+* a gain candidate whose flights crash fails (the propagation raises
+  ``om.AnalysisError``; the BO records it as failed and learns the failure
+  region with its classifier);
+* no gain set that flies all missions means the inner driver reports failure
+  and the subproblem raises ``om.AnalysisError``: a failed design for the outer
+  optimisation;
+* after the run the inner model is left at the best gains (the driver restores
+  the best point), so the subproblem outputs the tuned gains, their l_FCP
+  expectation and the mean and variance of the thrust integral (Eq. UP) that
+  the outer conceptual design problem optimises.
+
+Readings of the paper: the state error ``|xi* - xi|^2`` mixes units as printed
+(m, rad, m/s, rad/s), with the attitude part the rotation vector between the
+flown and the reference attitude; ``|du/dt|^2`` mixes N/s and rad/s as printed.
+The previous design's gains cannot warm-start the search: ``DaimyoBODriver``
+starts from its Sobol design and has no option for given initial points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import openmdao.api as om
+
+from daimyo_mdao.components.controller import GAIN_LOWER, GAIN_UPPER, ControllerSettings
+from daimyo_mdao.components.design import GAIN_NAMES
+from daimyo_mdao.components.emulator import (
+    REFERENCE_KEYS,
+    CrashBounds,
+    Disturbances,
+    EmulatorComp,
+    EmulatorSettings,
+)
+from daimyo_mdao.errors import BadInputError
+from daimyo_mdao.nesting import SubproblemComp
+from daimyo_mdao.uncertainty import DEFAULT_SAMPLES, MonteCarloUPComp
+
+#: Weights of l_FCP (paper, Section "Inner loop control tuning").
+W4, W5 = 0.1, 1.0
+
+#: Paper's mission names, in the paper's order.
+MISSIONS: tuple[str, ...] = ("cruise", "turn", "takeoff", "landing")
+
+
+@dataclass(frozen=True)
+class TuningSettings:
+    """Settings of the FCP subproblem.
+
+    Parameters
+    ----------
+    n_samples : int
+        Monte Carlo samples per mission (see :mod:`daimyo_mdao.uncertainty`).
+    seed : int
+        Common-random-number seed of the disturbances.
+    w4, w5 : float
+        Weights of l_FCP (paper: 0.1 and 1.0).
+    aero : str
+        ``"hf"`` (the reality emulator) or ``"lf"`` (phi-theory plant; studies, tests).
+    disturbances : Disturbances
+        Stochasticity.
+    emulator : EmulatorSettings
+        Emulator numerics.
+    bounds : CrashBounds
+        Crash detection.
+    controller : ControllerSettings
+        Controller options.
+    n_initial : int or None
+        Initial Sobol design of the BO (None: the paper's ``11 d - 5 = 61``).
+    max_iterations : int
+        BO iterations after it.
+    stop_fraction : float
+        BO stopping threshold on the acquisition (paper: 0.1 %).
+    bo_seed : int
+        Seed of the BO.
+    gain_lower, gain_upper : tuple of float
+        Search box (default: the paper's bounds).
+    """
+
+    n_samples: int = DEFAULT_SAMPLES
+    seed: int = 0
+    w4: float = W4
+    w5: float = W5
+    aero: str = "hf"
+    disturbances: Disturbances = field(default_factory=Disturbances)
+    emulator: EmulatorSettings = field(default_factory=EmulatorSettings)
+    bounds: CrashBounds = field(default_factory=CrashBounds)
+    controller: ControllerSettings = field(default_factory=ControllerSettings)
+    n_initial: int | None = 20
+    max_iterations: int = 30
+    stop_fraction: float = 1e-3
+    bo_seed: int = 0
+    gain_lower: tuple[float, ...] = tuple(GAIN_LOWER)
+    gain_upper: tuple[float, ...] = tuple(GAIN_UPPER)
+
+    def __post_init__(self):
+        """Validate."""
+        if self.n_samples < 1:
+            raise BadInputError("TuningSettings.n_samples must be >= 1")
+        if self.aero not in ("hf", "lf"):
+            raise BadInputError("TuningSettings.aero must be 'hf' or 'lf'")
+        lo, hi = np.asarray(self.gain_lower), np.asarray(self.gain_upper)
+        if lo.shape != (6,) or hi.shape != (6,) or np.any(lo > hi):
+            raise BadInputError("gain bounds must be six values with lower <= upper")
+
+
+class FlightEvaluationGroup(om.Group):
+    """Emulator flights of one gain set plus the Monte Carlo moments (Eq. UP).
+
+    Promotes the :class:`EmulatorComp` inputs and the outputs ``fcp_mean``
+    (the FCP objective: expectation of the l_FCP integral summed over the
+    missions), ``fcp_variance``, ``thrust_mean`` and ``thrust_variance`` (the
+    CDP's objectives: moments of the thrust integral summed over the missions).
+    Any crashed flight raises ``om.AnalysisError``.
+    """
+
+    def initialize(self):
+        """Declare options."""
+        self.options.declare("missions", default=MISSIONS, types=tuple, desc="Mission names")
+        self.options.declare("n_nodes", types=int, desc="Reference nodes per mission")
+        self.options.declare("settings", default=TuningSettings(), types=TuningSettings,
+                             desc="Tuning settings")
+        self.options.declare("surrogate_shapes", default=None, types=(dict, type(None)),
+                             allow_none=True, desc="Surrogate array shapes (aero='hf')")
+
+    def setup(self):
+        """Build the flights and the two propagations."""
+        s: TuningSettings = self.options["settings"]
+        n = s.n_samples
+        ids = tuple(MISSIONS.index(m) if m in MISSIONS else 10 + i
+                    for i, m in enumerate(self.options["missions"]))
+        self.add_subsystem("flights", EmulatorComp(
+            missions=self.options["missions"], mission_ids=ids, n_nodes=self.options["n_nodes"],
+            n_samples=n, seed=s.seed, aero=s.aero,
+            surrogate_shapes=self.options["surrogate_shapes"], disturbances=s.disturbances,
+            settings=s.emulator, bounds=s.bounds, controller_settings=s.controller,
+            w4=float(s.w4), w5=float(s.w5)), promotes_inputs=["*"])
+        self.add_subsystem("up_fcp", MonteCarloUPComp(n_samples=n),
+                           promotes_outputs=[("mean", "fcp_mean"), ("variance", "fcp_variance")])
+        self.add_subsystem("up_thrust", MonteCarloUPComp(n_samples=n, units="N*s"),
+                           promotes_outputs=[("mean", "thrust_mean"),
+                                             ("variance", "thrust_variance")])
+        self.connect("flights.fcp_samples", "up_fcp.values")
+        self.connect("flights.sample_success", "up_fcp.success")
+        self.connect("flights.thrust_samples", "up_thrust.values")
+        self.connect("flights.sample_success", "up_thrust.success")
+
+
+def tuning_problem_factory(n_nodes: int, settings: TuningSettings = TuningSettings(),
+                           missions: Sequence[str] = MISSIONS,
+                           surrogate_shapes: Mapping[str, tuple] | None = None,
+                           driver_factory: Callable[[], om.Driver] | None = None
+                           ) -> Callable[[], om.Problem]:
+    """Zero-argument factory of the inner FCP problem (for :class:`SubproblemComp`).
+
+    Parameters
+    ----------
+    n_nodes : int
+        Reference nodes per mission.
+    settings : TuningSettings
+        Samples, weights, disturbances, BO budget.
+    missions : sequence of str
+        Missions flown.
+    surrogate_shapes : mapping, optional
+        Surrogate array shapes (``aero="hf"``).
+    driver_factory : callable, optional
+        Returns the inner driver (default: single-objective ``DaimyoBODriver``).
+
+    Returns
+    -------
+    callable
+    """
+    missions = tuple(missions)
+    shapes = None if surrogate_shapes is None else dict(surrogate_shapes)
+
+    def factory() -> om.Problem:
+        prob = om.Problem(reports=False)
+        prob.model.add_subsystem("fcp", FlightEvaluationGroup(
+            missions=missions, n_nodes=n_nodes, settings=settings, surrogate_shapes=shapes),
+            promotes=["*"])
+        prob.model.add_design_var("gains", lower=np.asarray(settings.gain_lower),
+                                  upper=np.asarray(settings.gain_upper))
+        prob.model.add_objective("fcp_mean")
+        prob.driver = driver_factory() if driver_factory is not None else default_driver(settings)
+        return prob
+
+    return factory
+
+
+def default_driver(settings: TuningSettings) -> om.Driver:
+    """Single-objective Bayesian optimisation of the gains (the paper's choice)."""
+    from daimyo_mdao.drivers import DaimyoBODriver
+
+    return DaimyoBODriver(n_initial=settings.n_initial, max_iterations=settings.max_iterations,
+                          stop_fraction=settings.stop_fraction, seed=settings.bo_seed)
+
+
+def passed_inputs(missions: Sequence[str], surrogate_shapes: Mapping | None) -> dict[str, str]:
+    """Names of the inputs a tuning subproblem takes (outer name = inner name)."""
+    names = [f"ref_{m}_{k}" for m in missions for k in REFERENCE_KEYS]
+    names += ["lf_coefficients", "mass", "inertia", "lT_y", "delta_star"]
+    names += [f"surr_{k}" for k in (surrogate_shapes or {})]
+    return {n: n for n in names}
+
+
+#: Outputs of the tuning subproblem (outer name -> inner promoted name).
+TUNING_OUTPUTS: dict[str, str] = {
+    "gains": "gains", "fcp_mean": "fcp_mean", "thrust_mean": "thrust_mean",
+    "thrust_variance": "thrust_variance",
+}
+
+
+def tuning_subproblem(n_nodes: int, settings: TuningSettings = TuningSettings(),
+                      missions: Sequence[str] = MISSIONS,
+                      surrogate_shapes: Mapping[str, tuple] | None = None,
+                      driver_factory: Callable[[], om.Driver] | None = None) -> SubproblemComp:
+    """Build the FCP as one component: references, model and surrogates in; gains out.
+
+    Inputs are :func:`passed_inputs`, outputs :data:`TUNING_OUTPUTS`. A design for
+    which no gain candidate flies every sample of every mission raises
+    ``om.AnalysisError``.
+    """
+    return SubproblemComp(
+        problem_factory=tuning_problem_factory(n_nodes, settings, missions, surrogate_shapes,
+                                               driver_factory),
+        inputs=passed_inputs(missions, surrogate_shapes), outputs=dict(TUNING_OUTPUTS),
+    )
+
+
+# --------------------------------------------------------------------------------------
+# Plain-Python entry point
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TuningResult:
+    """Outcome of :func:`tune_gains`.
+
+    Attributes
+    ----------
+    gains : dict
+        Tuned gains by name.
+    fcp_mean, thrust_mean, thrust_variance : float
+        At the tuned gains.
+    n_evaluations, n_failed : int
+        Gain candidates flown, and how many crashed.
+    evaluated_gains, evaluated_fcp : ndarray
+        Every candidate ``(n, 6)`` and its objective (NaN where it failed).
+    """
+
+    gains: dict[str, float]
+    fcp_mean: float
+    thrust_mean: float
+    thrust_variance: float
+    n_evaluations: int
+    n_failed: int
+    evaluated_gains: np.ndarray
+    evaluated_fcp: np.ndarray
+
+
+def set_flight_inputs(prob: om.Problem, references: Sequence[Any], lf_coefficients: Any,
+                      airframe: Any, surrogates: Any | None = None,
+                      delta_star: float = 0.0) -> None:
+    """Set the inputs of a problem built from :func:`tuning_problem_factory`.
+
+    Parameters
+    ----------
+    prob : om.Problem
+        Set-up problem.
+    references : sequence of ReferenceTrajectory
+        In the problem's mission order.
+    lf_coefficients : LFCoefficients
+        The controller's model.
+    airframe : Airframe
+        Flown vehicle.
+    surrogates : AeroSurrogates, optional
+        With ``aero="hf"``.
+    delta_star : float
+        The design's trim elevon [rad] (aero block), the controller's trim.
+    """
+    for ref in references:
+        arrays = ref.to_arrays()
+        for key in REFERENCE_KEYS:
+            prob.set_val(f"ref_{ref.mission}_{key}", arrays[key])
+    prob.set_val("lf_coefficients", lf_coefficients.to_array())
+    prob.set_val("mass", airframe.m)
+    prob.set_val("inertia", airframe.inertia)
+    prob.set_val("lT_y", airframe.lT_y)
+    prob.set_val("delta_star", float(delta_star))
+    if surrogates is not None:
+        for key, val in surrogates.to_arrays().items():
+            prob.set_val(f"surr_{key}", val)
+
+
+def tune_gains(references: Sequence[Any], lf_coefficients: Any, airframe: Any,
+               surrogates: Any | None = None, settings: TuningSettings = TuningSettings(),
+               driver_factory: Callable[[], om.Driver] | None = None,
+               delta_star: float = 0.0) -> TuningResult:
+    """Tune the six gains for one design (the FCP) and report the tuned closed loop.
+
+    Parameters
+    ----------
+    references : sequence of ReferenceTrajectory
+        The design's missions (names from :data:`MISSIONS` or others).
+    lf_coefficients : LFCoefficients
+        The controller's model.
+    airframe : Airframe
+        Flown vehicle.
+    surrogates : AeroSurrogates, optional
+        HF aerodynamics (``settings.aero == "hf"``).
+    settings : TuningSettings
+        See there.
+    driver_factory : callable, optional
+        Inner driver (default: single-objective BO).
+    delta_star : float
+        The design's trim elevon [rad] (aero block), the controller's trim.
+
+    Returns
+    -------
+    TuningResult
+
+    Raises
+    ------
+    om.AnalysisError
+        No gain candidate flew every sample of every mission.
+    """
+    missions = tuple(r.mission for r in references)
+    n_nodes = int(np.asarray(references[0].t).size)
+    if any(np.asarray(r.t).size != n_nodes for r in references):
+        raise BadInputError("all references must have the same number of nodes")
+    shapes = None
+    if settings.aero == "hf":
+        if surrogates is None:
+            raise BadInputError("aero='hf' needs the surrogates")
+        shapes = {k: np.shape(v) for k, v in surrogates.to_arrays().items()}
+    comp = tuning_subproblem(n_nodes, settings, missions, shapes, driver_factory)
+    outer = om.Problem(reports=False)
+    outer.model.add_subsystem("tuning", comp, promotes=["*"])
+    outer.setup()
+    set_flight_inputs(outer, references, lf_coefficients, airframe, surrogates, delta_star)
+    outer.run_model()
+    inner = comp.inner_problem
+    gains = np.asarray(outer.get_val("gains"))
+    drv = inner.driver
+    ev = getattr(drv, "evaluated", None)
+    if ev is not None:
+        xs = np.asarray(ev.X)
+        ys = np.where(ev.success, np.asarray(ev.Y)[:, 0], np.nan)
+        n_eval, n_fail = len(ev), int(np.sum(~np.asarray(ev.success)))
+    else:
+        xs, ys = gains[None, :], np.array([float(outer.get_val("fcp_mean")[0])])
+        n_eval, n_fail = 1, 0
+    return TuningResult(
+        gains={n: float(v) for n, v in zip(GAIN_NAMES, gains)},
+        fcp_mean=float(outer.get_val("fcp_mean")[0]),
+        thrust_mean=float(outer.get_val("thrust_mean")[0]),
+        thrust_variance=float(outer.get_val("thrust_variance")[0]),
+        n_evaluations=n_eval, n_failed=n_fail, evaluated_gains=xs, evaluated_fcp=ys,
+    )

@@ -1,0 +1,335 @@
+"""``daimyo fly``: closed-loop flights of a design's four missions in the reality emulator.
+
+Pipeline: geometry and mass block, AVL aero block (phi-theory coefficients,
+trim and the HF kriging surrogates), the reference trajectory of each mission
+(pre-problem and flat OCP), optionally the FCP tuning of the gains, then the
+Monte Carlo flights of every mission in the emulator with the cascaded
+controller. Prints per mission the tracking errors and thrust integrals and,
+overall, the mean and variance (Eq. UP) of the thrust integral summed over the
+missions and the gains flown.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from daimyo_mdao.cli.common import (
+    add_design_option,
+    add_json_option,
+    print_json,
+    progress,
+    writable_dir,
+)
+from daimyo_mdao.errors import BadInputError
+
+#: Columns of the flown ``DIR/<mission>.csv`` (DESIGN.md "Trajectory files").
+CSV_COLUMNS = (
+    "sample", "t", "x", "y", "z", "psi", "phi", "theta", "vx", "vy", "vz",
+    "omega_x", "omega_y", "omega_z", "T1", "T2", "delta1", "delta2",
+)
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register the subcommand."""
+    from daimyo_mdao.uncertainty import DEFAULT_SAMPLES
+
+    p = sub.add_parser(
+        "fly",
+        help="closed-loop flights of the four missions in the reality emulator",
+        description="Fly the design's reference trajectories closed loop in the reality "
+                    "emulator (HF aerodynamics, 100 Hz control with delay and first-order "
+                    "hold, disturbances) over Monte Carlo samples.",
+    )
+    add_design_option(p)
+    add_json_option(p)
+    p.add_argument("--gains", default="paper", metavar="FILE|paper",
+                   help="JSON file with kq_p kq_d kq_i kp_p kp_d kp_i, or 'paper' for the "
+                        "paper's printed gains of the preset (baseline's for a design file)")
+    p.add_argument("--tune", action="store_true",
+                   help="tune the gains first (FCP, Bayesian optimisation); --gains is unused")
+    p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, metavar="N",
+                   help=f"Monte Carlo samples per mission (default {DEFAULT_SAMPLES})")
+    p.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="common-random-number seed of the disturbances (default 0)")
+    p.add_argument("--no-disturbances", action="store_true",
+                   help="deterministic emulator (one flight per mission, as the paper's figures)")
+    p.add_argument("--aero", choices=("hf", "lf"), default="hf",
+                   help="emulator aerodynamics: hf = AVL surrogates (default), lf = phi-theory")
+    p.add_argument("--tune-initial", type=int, default=None, metavar="N",
+                   help="initial Sobol points of the tuning BO (default: TuningSettings)")
+    p.add_argument("--tune-iterations", type=int, default=None, metavar="N",
+                   help="BO iterations of the tuning (default: TuningSettings)")
+    p.add_argument("--save", metavar="DIR", default=None,
+                   help="write DIR/<mission>.csv of the flown runs (sample column first)")
+    p.add_argument("--plot", metavar="FILE", default=None,
+                   help="write the results figure: reference (dashed) against flown (solid), "
+                        "with the Monte Carlo spread")
+    p.set_defaults(run=run)
+
+
+def _load_gains(spec: str, design_spec: str) -> dict[str, float]:
+    from daimyo_mdao.components.design import PRESETS, load_gains, preset_gains
+
+    if spec == "paper":
+        return preset_gains(design_spec if design_spec in PRESETS else "baseline")
+    return load_gains(spec)
+
+
+def _check_plot_path(path: str) -> Path:
+    p = Path(path)
+    if p.exists() and p.is_dir():
+        raise BadInputError(f"--plot {path!r} is a folder; give a file name")
+    parent = p.parent if str(p.parent) else Path(".")
+    if parent.exists() and not parent.is_dir():
+        raise BadInputError(f"--plot folder {str(parent)!r} is not a folder")
+    return p
+
+
+def mission_records(names, result) -> dict[str, dict[str, Any]]:
+    """Per-mission JSON records (DESIGN.md ``fly`` keys) of a :class:`FlightResult`."""
+    out = {}
+    for m, name in enumerate(names):
+        ok = result.success[m, :, 0]
+        thrust = result.thrust_integral[m, :, 0]
+        with np.errstate(all="ignore"):
+            rec = {
+                "success": bool(np.all(ok)),
+                "n_failed": int(np.sum(~ok)),
+                "rms_position_error": float(np.nanmean(result.rms_position_error[m, :, 0]))
+                if np.any(ok) else None,
+                "max_position_error": float(np.nanmax(result.max_position_error[m, :, 0]))
+                if np.any(ok) else None,
+                "rms_attitude_error": float(np.nanmean(result.rms_attitude_error[m, :, 0]))
+                if np.any(ok) else None,
+                "thrust_integral_mean": float(np.mean(thrust)) if np.all(ok) else None,
+                "thrust_integral_std": float(np.std(thrust)) if np.all(ok) else None,
+            }
+        out[name] = rec
+    return out
+
+
+def write_csv(result, m: int, path: Path) -> None:
+    """Write the flown runs of mission ``m`` (all samples) as :data:`CSV_COLUMNS`."""
+    t = result.t[m]
+    blocks = []
+    xi, u = result.xi[m], result.u[m]
+    for s in range(xi.shape[0]):
+        blocks.append(np.column_stack([np.full(t.size, s), t, xi[s, 0], u[s, 0]]))
+    np.savetxt(path, np.vstack(blocks), delimiter=",", header=",".join(CSV_COLUMNS),
+               comments="", fmt="%.10g")
+
+
+def plot_flights(refs: list, result, path: Path, title: str = "") -> Path:
+    """Draw the paper's results figure: reference (dashed) against flown (solid) per mission.
+
+    Rows: position, attitude, body rates, thrust, elevons; one column per
+    mission; first, second and third components in blue, red and yellow as the
+    paper's. The flown line is sample 0; with several samples the band is the
+    Monte Carlo spread (minimum to maximum over the samples that flew).
+
+    Parameters
+    ----------
+    refs : list of ReferenceTrajectory
+        One per mission.
+    result : FlightResult
+        Flights with ``record=True``.
+    path : Path
+        Output file (``.png`` appended when it has no suffix).
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from daimyo_mdao.components.emulator import DELTA_MAX, T_MAX, T_MIN
+
+    if not path.suffix:
+        path = path.with_suffix(".png")
+    deg = 180.0 / math.pi
+    colors = ("tab:blue", "tab:red", "gold")
+    ncol = len(refs)
+    fig = Figure(figsize=(3.6 * ncol + 0.6, 11.0), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(5, ncol, squeeze=False, sharex="col")
+    rows = [  # (columns of xi or u, scale, labels, from inputs)
+        ((0, 1, 2), 1.0, ("x", "y", "z"), False),
+        ((3, 4, 5), deg, ("psi", "phi", "theta"), False),
+        ((9, 10, 11), deg, ("omega_x", "omega_y", "omega_z"), False),
+        ((0, 1), 1.0, ("T1", "T2"), True),
+        ((2, 3), deg, ("delta1", "delta2"), True),
+    ]
+    for j, ref in enumerate(refs):
+        ax = axes[:, j]
+        t = result.t[j]
+        ok = result.success[j, :, 0]
+        xi, u = result.xi[j][:, 0], result.u[j][:, 0]
+        for r, (cols, scale, labels, is_input) in enumerate(rows):
+            data = u if is_input else xi
+            ref_data = ref.u if is_input else ref.xi
+            for i, (col, lab) in enumerate(zip(cols, labels)):
+                if np.sum(ok) > 1:
+                    lo = np.nanmin(data[ok, :, col], axis=0) * scale
+                    hi = np.nanmax(data[ok, :, col], axis=0) * scale
+                    ax[r].fill_between(t, lo, hi, color=colors[i], alpha=0.2, lw=0)
+                ax[r].plot(t, data[0, :, col] * scale, color=colors[i], lw=1.2, label=lab)
+                # flown Euler angles are reported on the reference's (continuous) branch
+                ref_col = ref_data[:, col]
+                if not is_input and col in (3, 4, 5):
+                    ref_col = np.unwrap(ref_col)
+                ax[r].plot(ref.t, ref_col * scale, color=colors[i], lw=1.0, ls="--")
+        for lim in (T_MIN, T_MAX):
+            ax[3].axhline(lim, color="k", lw=0.6, ls=":")
+        for lim in (-DELTA_MAX, DELTA_MAX):
+            ax[4].axhline(lim * deg, color="k", lw=0.6, ls=":")
+        n_ok = int(np.sum(ok))
+        ax[0].set_title(f"{ref.mission} ({n_ok}/{ok.size} flew)", fontsize=10)
+        ax[4].set_xlabel("t [s]")
+        if j == 0:
+            for a, lab in zip(ax, ("position [m]", "attitude [deg]", "body rates [deg/s]",
+                                   "thrust [N]", "elevons [deg]")):
+                a.set_ylabel(lab)
+        for a in ax:
+            a.grid(True, lw=0.3)
+        if j == ncol - 1:
+            for a in ax:
+                a.legend(fontsize=7, loc="best")
+    if title:
+        fig.suptitle(title + "   (dashed: reference, solid: flown, band: Monte Carlo spread)",
+                     fontsize=10)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    return path
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute the subcommand."""
+    from daimyo_mdao.components.design import GAIN_NAMES, load_design
+
+    # validate everything before any work or any file is written
+    design = load_design(args.design)
+    gains = None if args.tune else _load_gains(args.gains, args.design)
+    if args.samples < 1:
+        raise BadInputError(f"--samples must be at least 1, got {args.samples}")
+    for name in ("tune_initial", "tune_iterations"):
+        val = getattr(args, name)
+        if val is not None and val < 0:
+            raise BadInputError(f"--{name.replace('_', '-')} must be >= 0, got {val}")
+    out_dir = writable_dir(args.save) if args.save is not None else None
+    plot_path = _check_plot_path(args.plot) if args.plot is not None else None
+
+    import openmdao.api as om
+
+    from daimyo_mdao.components.aero_avl import aero_analysis
+    from daimyo_mdao.components.controller import CascadedController, gains_array
+    from daimyo_mdao.components.emulator import Airframe, Disturbances, Emulator, LFAeroModel
+    from daimyo_mdao.components.flat_ocp import solve_mission_full
+    from daimyo_mdao.components.flatness import LFCoefficients
+    from daimyo_mdao.components.geometry import geometry_and_mass
+    from daimyo_mdao.components.surrogate_aero import KrigingAeroModel
+    from daimyo_mdao.components.tuning import MISSIONS, TuningSettings, tune_gains
+    from daimyo_mdao.uncertainty import monte_carlo_moments
+
+    dist = Disturbances.none() if args.no_disturbances else Disturbances()
+    n_samples = 1 if args.no_disturbances else args.samples
+    progress(f"fly: geometry and AVL aero of {args.design} ...")
+    geom = geometry_and_mass(design)
+    try:
+        aero = aero_analysis(design)
+    except om.AnalysisError as exc:
+        progress(f"fly: aero block failed: {exc}")
+        return 1
+    coeffs = LFCoefficients.from_mapping(
+        {**{n: float(geom[n]) for n in ("m", "I_xx", "I_yy", "I_zz", "lT_y")},
+         **aero.lf_coefficients_mapping()})
+    refs = []
+    for name in MISSIONS:
+        progress(f"fly: reference trajectory of {name} ...")
+        sol = solve_mission_full(name, coeffs, raise_on_failure=False)
+        if not sol.success:
+            progress(f"fly: trajectory of {name} failed: {sol.message}")
+            return 1
+        refs.append(sol.reference)
+    airframe = Airframe.from_geometry(geom)
+    trim = float(aero.delta_star) if args.aero == "hf" else 0.0
+    surr = aero.surrogates
+    tuning_info = None
+    if args.tune:
+        kw = {"aero": args.aero, "n_samples": n_samples, "seed": args.seed, "disturbances": dist}
+        if args.tune_initial is not None:
+            kw["n_initial"] = args.tune_initial
+        if args.tune_iterations is not None:
+            kw["max_iterations"] = args.tune_iterations
+        settings = TuningSettings(**kw)
+        progress(f"fly: tuning the gains ({n_samples} samples per mission) ...")
+        try:
+            tuned = tune_gains(refs, coeffs, airframe, surr if args.aero == "hf" else None,
+                               settings, delta_star=trim)
+        except om.AnalysisError as exc:
+            progress(f"fly: tuning failed, no gain set flies every mission: {exc}")
+            if args.json:
+                print_json({"missions": {}, "mean": None, "variance": None, "gains": None,
+                            "success": False})
+            return 1
+        gains = tuned.gains
+        tuning_info = {"fcp_mean": tuned.fcp_mean, "n_evaluations": tuned.n_evaluations,
+                       "n_failed": tuned.n_failed}
+        progress(f"fly: tuned gains after {tuned.n_evaluations} candidates "
+                 f"({tuned.n_failed} failed): {json.dumps(gains)}")
+    aero_model = KrigingAeroModel(surr) if args.aero == "hf" else LFAeroModel(coeffs)
+    em = Emulator(aero_model, airframe, CascadedController(coeffs, elevon_trim=trim), dist)
+    progress(f"fly: {len(refs)} missions x {n_samples} samples in the emulator ...")
+    res = em.fly(refs, gains_array(gains), n_samples, args.seed, record=True,
+                 mission_ids=list(range(len(refs))))
+    names = [r.mission for r in refs]
+    missions = mission_records(names, res)
+    totals = res.thrust_integral[:, :, 0].sum(axis=0)
+    if res.all_success:
+        mean, var = monte_carlo_moments(totals)
+        mean, var = float(mean), float(var)
+    else:
+        mean = var = None
+        progress(f"fly: {res.crash_summary()}")
+    if out_dir is not None:
+        for m, name in enumerate(names):
+            write_csv(res, m, out_dir / f"{name}.csv")
+        progress(f"fly: wrote {len(names)} CSV file(s) to {out_dir}")
+    if plot_path is not None:
+        written = plot_flights(refs, res, plot_path, title=f"{args.design}")
+        progress(f"fly: wrote {written}")
+    record = {"missions": missions, "mean": mean, "variance": var,
+              "gains": {n: float(gains[n]) for n in GAIN_NAMES}, "success": res.all_success,
+              "samples": n_samples, "seed": args.seed,
+              "disturbances": not args.no_disturbances, "aero": args.aero}
+    if tuning_info is not None:
+        record["tuning"] = tuning_info
+    if args.json:
+        print_json(record)
+    else:
+        print(f"closed-loop flights of {args.design} ({n_samples} sample(s) per mission, "
+              f"{'no disturbances' if args.no_disturbances else 'default disturbances'})")
+        print(f"  {'mission':<8} {'flew':>6} {'rms pos [m]':>11} {'max pos [m]':>11} "
+              f"{'rms att [deg]':>13} {'thrust int. [N s]':>17} {'std':>7}")
+        for name, rec in missions.items():
+            def fmt(v, w, p=3, scale=1.0):
+                return f"{v * scale:>{w}.{p}f}" if v is not None else f"{'-':>{w}}"
+            flew = f"{res.success[names.index(name), :, 0].sum()}/{n_samples}"
+            print(f"  {name:<8} {flew:>6} {fmt(rec['rms_position_error'], 11)} "
+                  f"{fmt(rec['max_position_error'], 11)} "
+                  f"{fmt(rec['rms_attitude_error'], 13, 2, 180 / math.pi)} "
+                  f"{fmt(rec['thrust_integral_mean'], 17)} {fmt(rec['thrust_integral_std'], 7)}")
+        print(f"  thrust integral over the missions: mean "
+              f"{'-' if mean is None else f'{mean:.3f}'} N s, variance "
+              f"{'-' if var is None else f'{var:.4f}'} (N s)^2")
+        print("  gains: " + ", ".join(f"{n}={gains[n]:.4g}" for n in GAIN_NAMES))
+    return 0 if res.all_success else 1
