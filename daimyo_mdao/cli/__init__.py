@@ -18,10 +18,11 @@ from daimyo_mdao.errors import BadInputError
 #: Subcommand modules of this package, in the order ``--help`` lists them.
 SUBCOMMANDS: tuple[str, ...] = (
     "geometry",
+    "aero",
     "xdsm",
     "n2",
-    "aero",
     "trajectory",
+    "run",
     "fly",
 )
 

@@ -1,1 +1,6 @@
-"""Drivers of the framework: the DAIMYO Bayesian-optimisation driver."""
+"""Drivers of the framework: the Bayesian-optimisation driver of the outer and inner loops."""
+
+from daimyo_mdao.drivers.bo_driver import DaimyoBODriver, EvaluatedSet
+from daimyo_mdao.drivers.settings import BOSettings
+
+__all__ = ["BOSettings", "DaimyoBODriver", "EvaluatedSet"]

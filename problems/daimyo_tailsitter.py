@@ -1,0 +1,324 @@
+"""DAIMYO end to end: the nested co-design of the tail-sitter (the paper's XDSM).
+
+The outer problem's driver is the multi-objective :class:`DaimyoBODriver`
+(conceptual design problem, Eq. CDP) over the 12 design variables with the
+paper's bounds. Its model holds one subsystem per XDSM block, named by
+:func:`~daimyo_mdao.problems.tailsitter_architecture.outer_subsystem_names` so
+that the diagram (``xdsm/``) and the model cannot drift apart:
+
+``geometry``
+    :class:`GeometryMassComp`: planform, mass, cog, inertia, lever arms.
+``aero``
+    :class:`AVLAeroComp` (AVL through OptVL: trimmed operating point, polar,
+    phi-theory K's, kriging surrogates as arrays) and the assembly of the
+    low-fidelity coefficient vector the inner loops use.
+``bc_<mission>``, ``ocp_<mission>``
+    Per mission: the boundary-condition pre-problem (nested SLSQP) and the
+    B-spline flat OCP (nested SLSQP), then the reference trajectory on the
+    export grid.
+``tuning``
+    The feedback control problem: a nested single-objective BO over the six
+    gains, each candidate flown in the emulator over ``tuning_samples``
+    Monte Carlo samples (common random numbers).
+``flight``
+    The tuned gains flown in the reality emulator, all missions times
+    ``n_samples`` samples (common random numbers: the same disturbances for
+    every design).
+``up``
+    Monte Carlo uncertainty propagation (Eq. UP): mean and variance of the
+    summed thrust integral, the two objectives (Eq. l_CDP).
+
+A failed trajectory, tuning or propagation raises ``om.AnalysisError``, which
+the BO records as a failed design for its classifier.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import openmdao.api as om
+
+from daimyo_mdao.components.aero_avl import AeroOptions, AVLAeroComp, surrogate_array_shapes
+from daimyo_mdao.components.boundary_conditions import bc_subproblem_comp
+from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES, GAIN_NAMES
+from daimyo_mdao.components.emulator import REFERENCE_KEYS, Disturbances, EmulatorComp
+from daimyo_mdao.components.flat_ocp import (
+    FlatTrajectoryGroup,
+    InitialGuessComp,
+    ReferenceComp,
+    StateAssemblyComp,
+    ocp_subproblem_comp,
+)
+from daimyo_mdao.components.flatness import COEFF_NAMES
+from daimyo_mdao.components.geometry import GeometryMassComp
+from daimyo_mdao.components.missions import get_mission
+from daimyo_mdao.components.tuning import TuningSettings, tuning_subproblem
+from daimyo_mdao.drivers import DaimyoBODriver
+from daimyo_mdao.problems.budget import Budget
+from daimyo_mdao.problems.tailsitter_architecture import (
+    MISSION_NAMES,
+    mission_subsystem_names,
+    outer_subsystem_names,
+)
+from daimyo_mdao.uncertainty import MonteCarloUPComp
+
+#: Promoted names of the two objectives.
+OBJECTIVES: tuple[str, str] = ("thrust_mean", "thrust_variance")
+
+
+class LFCoefficientsComp(om.ExplicitComponent):
+    """Assemble the low-fidelity coefficient vector (``COEFF_NAMES`` order) of a design.
+
+    Mass properties come from the geometry block, the phi-theory K's from AVL.
+    """
+
+    _UNITS = {"m": "kg", "I_xx": "kg*m**2", "I_yy": "kg*m**2", "I_zz": "kg*m**2",
+              "lT_y": "m", "K_L": "kg/m", "K_D": "kg/m", "K_phi": "kg", "K_theta": "kg",
+              "K_psi": "kg"}
+
+    def setup(self):
+        """Declare one input per coefficient and the stacked vector."""
+        for n in COEFF_NAMES:
+            self.add_input(n, val=1.0, units=self._UNITS[n], desc=f"Low-fidelity coefficient {n}")
+        self.add_output("lf_coefficients", val=np.ones(len(COEFF_NAMES)),
+                        desc="m I_xx I_yy I_zz lT_y K_L K_D K_phi K_theta K_psi (SI)")
+        for i, n in enumerate(COEFF_NAMES):
+            self.declare_partials("lf_coefficients", n, rows=[i], cols=[0], val=1.0)
+
+    def compute(self, inputs, outputs):
+        """Stack the inputs."""
+        outputs["lf_coefficients"] = [inputs[n][0] for n in COEFF_NAMES]
+
+
+class MissionBCGroup(om.Group):
+    """One mission's boundary-condition pre-problem and the OCP's initial guess."""
+
+    def initialize(self):
+        """Declare options."""
+        self.options.declare("mission", types=str, desc="Mission name")
+
+    def setup(self):
+        """Pre-problem (nested) then the cubic projected onto the B-spline basis."""
+        mission = get_mission(self.options["mission"])
+        free = [f.name for f in mission.free if f.name != "T"]
+        self.add_subsystem(
+            "pre", bc_subproblem_comp(mission),
+            promotes_inputs=["c"],
+            promotes_outputs=["T", "xi_in", "xi_out", "bc_thrust_integral"]
+            + [f"free_{n}" for n in free],
+        )
+        self.add_subsystem(
+            "guess", InitialGuessComp(mission=mission),
+            promotes_inputs=["T"] + [(n, f"free_{n}") for n in free],
+            promotes_outputs=["coeffs_free0"],
+        )
+
+
+class MissionOCPGroup(om.Group):
+    """One mission's B-spline flat OCP (nested) and its reference on the export grid."""
+
+    def initialize(self):
+        """Declare options."""
+        self.options.declare("num_nodes", types=int, desc="Export grid nodes")
+
+    def setup(self):
+        """OCP subproblem, flat maps on the export grid, thrust integral."""
+        n = self.options["num_nodes"]
+        self.add_subsystem(
+            "solve", ocp_subproblem_comp(),
+            promotes_inputs=["T", "c", "xi_in", "xi_out", "coeffs_free0"],
+            promotes_outputs=["coeffs", "objective", "ocp_thrust_integral"],
+        )
+        self.add_subsystem("ref", FlatTrajectoryGroup(num_nodes=n),
+                           promotes_inputs=["coeffs", "T", "c"],
+                           promotes_outputs=["q", "omega", "omega_dot", "u", "flat_derivs"])
+        self.add_subsystem("state", StateAssemblyComp(num_nodes=n),
+                           promotes_inputs=["T", "q", "omega", "flat_derivs"],
+                           promotes_outputs=["t", "xi", "acc"])
+        self.add_subsystem("integral", ReferenceComp(num_nodes=n),
+                           promotes_inputs=["u", "T"],
+                           promotes_outputs=["thrust_integral", "feasible"])
+
+
+def tuning_settings(budget: Budget, seed: int, disturbances: Disturbances,
+                    aero: str = "hf") -> TuningSettings:
+    """Return the FCP settings a budget implies (inner BO budget, samples, seeds)."""
+    return TuningSettings(
+        n_samples=budget.tuning_samples, seed=seed, aero=aero, disturbances=disturbances,
+        n_initial=budget.tuning_initial, max_iterations=budget.tuning_iterations,
+        stop_fraction=budget.stop_fraction, bo_seed=seed,
+    )
+
+
+def add_design_blocks(
+    model: om.Group,
+    budget: Budget,
+    seed: int = 0,
+    missions: Sequence[str] = MISSION_NAMES,
+    disturbances: Disturbances | None = None,
+    aero: str = "hf",
+) -> None:
+    """Add the inner loops of one design evaluation (all XDSM blocks but the driver).
+
+    Parameters
+    ----------
+    model : om.Group
+        The model to populate (normally ``prob.model``).
+    budget : Budget
+        Samples, tuning budget, aero DoE size, node counts.
+    seed : int
+        Seed of the common random numbers and of the inner BO.
+    missions : sequence of str
+        Missions flown (default: all four).
+    disturbances : Disturbances, optional
+        Stochasticity of the emulator (default: the documented defaults).
+    aero : {"hf", "lf"}
+        Plant of the emulator: the AVL surrogates (the reality emulator) or the
+        low-fidelity model itself (ablation without the emulator).
+    """
+    missions = tuple(missions)
+    disturbances = Disturbances() if disturbances is None else disturbances
+    n_nodes = budget.trajectory_nodes
+    aero_options = AeroOptions(n_doe=budget.aero_doe, seed=seed)
+    shapes = surrogate_array_shapes(aero_options) if aero == "hf" else None
+
+    model.add_subsystem("geometry", GeometryMassComp(), promotes_inputs=list(DESIGN_VARIABLE_NAMES))
+
+    aero_grp = model.add_subsystem("aero", om.Group())
+    aero_grp.add_subsystem("avl", AVLAeroComp(aero_options=aero_options),
+                           promotes_outputs=["*"])
+    aero_grp.add_subsystem("lf", LFCoefficientsComp(), promotes_outputs=["lf_coefficients"])
+    for n in ("x_le", "y_le", "z_le", "chord", "twist", "S", "b", "c", "x_cog", "z_cog",
+              "ldelta_x", "ldelta_y"):
+        model.connect(f"geometry.{n}", f"aero.avl.{n}")
+    model.connect("f_con", "aero.avl.f_con")
+    for n in ("m", "I_xx", "I_yy", "I_zz", "lT_y"):
+        model.connect(f"geometry.{n}", f"aero.lf.{n}")
+    for n in ("K_L", "K_D", "K_phi", "K_theta", "K_psi"):
+        model.connect(f"aero.{n}", f"aero.lf.{n}")
+
+    for m in missions:
+        bc_name, ocp_name = mission_subsystem_names(m)
+        model.add_subsystem(bc_name, MissionBCGroup(mission=m))
+        model.add_subsystem(ocp_name, MissionOCPGroup(num_nodes=n_nodes))
+        model.connect("aero.lf_coefficients", [f"{bc_name}.c", f"{ocp_name}.c"])
+        for n in ("T", "xi_in", "xi_out", "coeffs_free0"):
+            model.connect(f"{bc_name}.{n}", f"{ocp_name}.{n}")
+
+    flight_inputs = ["lf_coefficients", "mass", "inertia", "lT_y", "delta_star"]
+    settings = tuning_settings(budget, seed, disturbances, aero)
+    model.add_subsystem("tuning", tuning_subproblem(n_nodes, settings, missions, shapes))
+    model.add_subsystem("flight", EmulatorComp(
+        missions=missions, n_nodes=n_nodes, n_samples=budget.n_samples, seed=seed,
+        aero=aero, surrogate_shapes=shapes, disturbances=disturbances))
+    model.add_subsystem("up", MonteCarloUPComp(n_samples=budget.n_samples, units="N*s"),
+                        promotes_outputs=[("mean", OBJECTIVES[0]),
+                                          ("variance", OBJECTIVES[1])])
+    for target in ("tuning", "flight"):
+        model.connect("aero.lf_coefficients", f"{target}.lf_coefficients")
+        model.connect("geometry.m", f"{target}.mass")
+        model.connect("geometry.inertia", f"{target}.inertia")
+        model.connect("geometry.lT_y", f"{target}.lT_y")
+        model.connect("aero.delta_star", f"{target}.delta_star")
+        for key in shapes or {}:
+            model.connect(f"aero.surr_{key}", f"{target}.surr_{key}")
+        for m in missions:
+            _, ocp_name = mission_subsystem_names(m)
+            for key in REFERENCE_KEYS:
+                model.connect(f"{ocp_name}.{key}", f"{target}.ref_{m}_{key}")
+    del flight_inputs
+    model.connect("tuning.gains", "flight.gains")
+    model.connect("flight.thrust_samples", "up.values")
+    model.connect("flight.sample_success", "up.success")
+
+
+def add_design_variables(model: om.Group) -> None:
+    """Declare the 12 design variables with the paper's bounds (m, deg, -)."""
+    for n in DESIGN_VARIABLE_NAMES:
+        spec = DESIGN_VARIABLES[n]
+        model.add_design_var(n, lower=spec.lower, upper=spec.upper, units=spec.units)
+
+
+def set_design(prob: om.Problem, design: dict[str, float]) -> None:
+    """Set the 12 design variables (m, deg, -) of a set-up problem."""
+    for n in DESIGN_VARIABLE_NAMES:
+        prob.set_val(n, design[n], units=DESIGN_VARIABLES[n].units)
+
+
+def build_problem(
+    budget: Budget | None = None,
+    seed: int = 0,
+    *,
+    missions: Sequence[str] = MISSION_NAMES,
+    disturbances: Disturbances | None = None,
+    aero: str = "hf",
+    verbose: bool = True,
+) -> om.Problem:
+    """Assemble the DAIMYO outer loop around the inner subproblems.
+
+    Parameters
+    ----------
+    budget : Budget, optional
+        Run budget (default :meth:`Budget.quick`).
+    seed : int
+        Seed of the outer BO, the inner BO and the common random numbers.
+    missions : sequence of str
+        Missions flown (default: all four).
+    disturbances : Disturbances, optional
+        Emulator stochasticity (default: the documented defaults).
+    aero : {"hf", "lf"}
+        Emulator plant (``"lf"``: the ablation without the reality emulator).
+    verbose : bool
+        Progress of the outer BO on stderr.
+
+    Returns
+    -------
+    om.Problem
+        Not set up; the driver is a two-objective :class:`DaimyoBODriver`.
+    """
+    budget = Budget.quick() if budget is None else budget
+    prob = om.Problem(reports=False, name="daimyo_tailsitter")
+    add_design_blocks(prob.model, budget, seed, missions, disturbances, aero)
+    add_design_variables(prob.model)
+    for obj in OBJECTIVES:
+        prob.model.add_objective(obj)
+    prob.driver = DaimyoBODriver(
+        n_initial=budget.n_initial, max_iterations=budget.max_iterations,
+        stop_fraction=budget.stop_fraction, q=budget.batch_size, seed=seed, verbose=verbose,
+    )
+    prob.driver.recording_options["includes"] = ["tuning.gains", "tuning.fcp_mean"]
+    prob.driver.recording_options["record_desvars"] = True
+    prob.driver.recording_options["record_objectives"] = True
+    assert set(outer_subsystem_names()) >= {"geometry", "aero", "tuning", "flight", "up"}
+    return prob
+
+
+def gains_of(prob: om.Problem) -> dict[str, float]:
+    """Return the tuned gains currently in the model."""
+    return {n: float(v) for n, v in zip(GAIN_NAMES, prob.get_val("tuning.gains"))}
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """Command-line arguments of the run script (same as ``daimyo run``)."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--budget", default="quick", help="quick, paper or a TOML file")
+    p.add_argument("--out", type=Path, default=Path("out"), help="output folder")
+    p.add_argument("--seed", type=int, default=0, help="seed")
+    p.add_argument("--resume", action="store_true", help="continue a killed run in --out")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the whole architecture (``python problems/daimyo_tailsitter.py``)."""
+    from daimyo_mdao.problems.run import run_daimyo
+
+    args = parse_args(argv)
+    return run_daimyo(args.budget, args.out, seed=args.seed, resume=args.resume)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,127 @@
+import sys
+from pathlib import Path
+
+import numpy as np
+import openmdao.api as om
+import pytest
+
+from daimyo_mdao.components.controller import GAIN_LOWER, GAIN_UPPER, CascadedController
+from daimyo_mdao.components.emulator import Airframe, Disturbances, Emulator, LFAeroModel
+from daimyo_mdao.components.flatness import LFCoefficients
+from daimyo_mdao.components.tuning import (
+    FlightEvaluationGroup,
+    TuningSettings,
+    set_flight_inputs,
+    tune_gains,
+    tuning_subproblem,
+)
+from daimyo_mdao.uncertainty import monte_carlo_moments
+
+sys.path.insert(0, str(Path(__file__).parent))
+from emulator_refs import accelerating_turn, climbing_weave  # noqa: E402
+
+C = LFCoefficients.from_paper("baseline")
+AIR = Airframe.from_lf(C)
+STIFF = np.array([2000.0, 40.0, 2000.0, 0.8, 4.0, 0.8])
+
+
+def _refs(T=1.5):
+    return [climbing_weave(C, T=T), accelerating_turn(C, T=T)]
+
+
+def _flight_problem(refs, settings):
+    p = om.Problem(reports=False)
+    p.model.add_subsystem("fcp", FlightEvaluationGroup(
+        missions=tuple(r.mission for r in refs), n_nodes=refs[0].t.size, settings=settings),
+        promotes=["*"])
+    p.setup()
+    set_flight_inputs(p, refs, C, AIR)
+    return p
+
+
+def test_flight_evaluation_matches_the_emulator_and_eq_up():
+    refs = _refs()
+    s = TuningSettings(aero="lf", n_samples=3, seed=2)
+    p = _flight_problem(refs, s)
+    p.set_val("gains", STIFF)
+    p.run_model()
+    em = Emulator(LFAeroModel(C), AIR, CascadedController(C), s.disturbances)
+    res = em.fly(refs, STIFF, n_samples=3, seed=2, mission_ids=[0, 1])
+    fcp = 0.1 * res.state_error_integral[:, :, 0] + 1.0 * res.input_rate_integral[:, :, 0]
+    np.testing.assert_allclose(p.get_val("flights.fcp_integral"), fcp, rtol=1e-10)
+    mean, var = monte_carlo_moments(res.thrust_integral[:, :, 0].sum(axis=0))
+    assert p.get_val("thrust_mean")[0] == pytest.approx(mean, rel=1e-10)
+    assert p.get_val("thrust_variance")[0] == pytest.approx(var, rel=1e-10)
+    assert p.get_val("fcp_mean")[0] == pytest.approx(fcp.sum(axis=0).mean(), rel=1e-10)
+    # common random numbers: the same inputs give the same result, bit for bit
+    first = p.get_val("thrust_mean").copy()
+    p.run_model()
+    np.testing.assert_array_equal(p.get_val("thrust_mean"), first)
+
+
+def test_crash_fails_the_evaluation():
+    refs = _refs()
+    p = _flight_problem(refs, TuningSettings(aero="lf", n_samples=2))
+    p.set_val("gains", np.zeros(6))
+    with pytest.raises(om.AnalysisError, match="uncertainty propagation failed"):
+        p.run_model()
+
+
+def test_tuning_improves_on_the_initial_design_and_respects_bounds():
+    refs = _refs(T=1.2)
+    s = TuningSettings(aero="lf", n_samples=2, n_initial=8, max_iterations=3, seed=1)
+    res = tune_gains(refs, C, AIR, settings=s)
+    g = np.array(list(res.gains.values()))
+    assert np.all(g >= GAIN_LOWER) and np.all(g <= GAIN_UPPER)
+    ok = np.isfinite(res.evaluated_fcp)
+    assert ok.any()
+    assert res.fcp_mean == pytest.approx(np.nanmin(res.evaluated_fcp), rel=1e-12)
+    assert res.n_evaluations == 8 + 3
+    assert np.isfinite(res.thrust_mean) and res.thrust_variance >= 0.0
+
+
+def test_unflyable_design_is_an_analysis_error():
+    # the example: (practically) all gains zero -- no candidate flies the disturbed
+    # missions, the inner BO finds nothing feasible and the subproblem fails the design
+    refs = _refs(T=1.5)
+    s = TuningSettings(aero="lf", n_samples=2, n_initial=4, max_iterations=1,
+                       gain_upper=tuple(1e-6 * GAIN_UPPER))
+    comp = tuning_subproblem(refs[0].t.size, s, tuple(r.mission for r in refs))
+    outer = om.Problem(reports=False)
+    outer.model.add_subsystem("tuning", comp, promotes=["*"])
+    outer.setup()
+    set_flight_inputs(outer, refs, C, AIR)
+    with pytest.raises(om.AnalysisError):
+        outer.run_model()
+    assert comp.n_failures == 1
+    drv = comp.inner_problem.driver
+    assert not np.any(drv.evaluated.success)
+
+
+@pytest.mark.slow
+def test_tuned_baseline_flies_every_sample_of_every_mission():
+    # the acceptance case: baseline design, HF emulator, default disturbances
+    from daimyo_mdao.components.aero_avl import aero_analysis
+    from daimyo_mdao.components.design import preset_design
+    from daimyo_mdao.components.flat_ocp import solve_mission
+    from daimyo_mdao.components.geometry import geometry_and_mass
+    from daimyo_mdao.components.surrogate_aero import KrigingAeroModel
+    from daimyo_mdao.components.tuning import MISSIONS
+
+    design = preset_design("baseline")
+    geo = geometry_and_mass(design)
+    aero = aero_analysis(design)
+    coeffs = LFCoefficients.from_mapping(
+        {**{n: float(geo[n]) for n in ("m", "I_xx", "I_yy", "I_zz", "lT_y")},
+         **aero.lf_coefficients_mapping()})
+    refs = [solve_mission(m, coeffs) for m in MISSIONS]
+    air = Airframe.from_geometry(geo)
+    res = tune_gains(refs, coeffs, air, aero.surrogates, TuningSettings(),
+                     delta_star=float(aero.delta_star))
+    gains = np.array(list(res.gains.values()))
+    em = Emulator(KrigingAeroModel(aero.surrogates), air,
+                  CascadedController(coeffs, elevon_trim=float(aero.delta_star)), Disturbances())
+    flown = em.fly(refs, gains, n_samples=16, seed=0, mission_ids=[0, 1, 2, 3])
+    assert flown.all_success
+    assert np.sum(flown.thrust_integral[:, :, 0], axis=0).mean() == pytest.approx(
+        res.thrust_mean, rel=1e-9)
