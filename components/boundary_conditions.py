@@ -45,6 +45,7 @@ from daimyo_mdao.components.missions import (
     MissionSpec,
     get_mission,
 )
+from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.nesting import SubproblemComp
 
 #: Default node count of the pre-problem's time grid.
@@ -350,7 +351,10 @@ class BoundaryPolynomialComp(om.ExplicitComponent):
         return np.array([float(inputs[f.name][0]) for f in self.options["mission"].free])
 
     def _branch(self, inputs, x):
-        c = LFCoefficients.from_array(inputs["c"])
+        try:
+            c = LFCoefficients.from_array(inputs["c"])
+        except BadInputError as exc:
+            raise om.AnalysisError(f"{self.pathname}: {exc}") from None
         return branch_of(self.options["mission"], x, self.options["num_nodes"], c)
 
     def compute(self, inputs, outputs):

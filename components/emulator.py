@@ -931,7 +931,7 @@ class EmulatorComp(om.ExplicitComponent):
         missions = self.options["missions"]
         m, n = len(missions), self.options["n_samples"]
         self.add_input("gains", val=np.zeros(6), desc="kq_p kq_d kq_i kp_p kp_d kp_i")
-        units = {"t": "s", "T": "s"}
+        units = {"t": "s", "T": "s", "acc": "m/s**2", "omega_dot": "rad/s**2"}
         for name in missions:
             for key, shape in _reference_shapes(self.options["n_nodes"]).items():
                 val = np.ones(shape) if key == "T" else np.zeros(shape)

@@ -24,8 +24,10 @@ does), and the inner problem is wrapped by the nesting helper
 Readings of the paper: the state error ``|xi* - xi|^2`` mixes units as printed
 (m, rad, m/s, rad/s), with the attitude part the rotation vector between the
 flown and the reference attitude; ``|du/dt|^2`` mixes N/s and rad/s as printed.
-The previous design's gains cannot warm-start the search: ``DaimyoBODriver``
-starts from its Sobol design and has no option for given initial points.
+The search is warm-started from :data:`WARM_START_GAINS` (tuned for the
+baseline) and the paper's printed baseline gains, evaluated first in the BO's
+initial design; not from the previous design's gains, which would make a run
+depend on evaluation order (resume, MPI).
 """
 
 from __future__ import annotations
@@ -51,6 +53,13 @@ from daimyo_mdao.uncertainty import DEFAULT_SAMPLES, MonteCarloUPComp
 
 #: Weights of l_FCP (paper, Section "Inner loop control tuning").
 W4, W5 = 0.1, 1.0
+
+#: Gains tuned for the baseline in the HF emulator (N = 16, seed 0, 20 + 30 BO candidates):
+#: the warm start of every tuning. A fixed, documented warm start rather than the previous
+#: design's gains keeps a run reproducible when it is resumed or evaluated in parallel.
+WARM_START_GAINS: tuple[float, ...] = (1294.0, 12.5, 2000.0, 0.51, 0.13, 0.0)
+#: The paper's printed baseline gains (Table of variables), the second warm start.
+PAPER_BASELINE_GAINS: tuple[float, ...] = (1508.0752, 12.0, 467.764, 0.0091, 0.1817, 0.0)
 
 #: Paper's mission names, in the paper's order.
 MISSIONS: tuple[str, ...] = ("cruise", "turn", "takeoff", "landing")
@@ -88,6 +97,8 @@ class TuningSettings:
         Seed of the BO.
     gain_lower, gain_upper : tuple of float
         Search box (default: the paper's bounds).
+    initial_gains : tuple of tuple of float
+        Gain sets evaluated first (warm start; those outside the box are skipped).
     """
 
     n_samples: int = DEFAULT_SAMPLES
@@ -105,6 +116,8 @@ class TuningSettings:
     bo_seed: int = 0
     gain_lower: tuple[float, ...] = tuple(GAIN_LOWER)
     gain_upper: tuple[float, ...] = tuple(GAIN_UPPER)
+    initial_gains: tuple[tuple[float, ...], ...] = field(
+        default_factory=lambda: (WARM_START_GAINS, PAPER_BASELINE_GAINS))
 
     def __post_init__(self):
         """Validate."""
@@ -204,8 +217,12 @@ def default_driver(settings: TuningSettings) -> om.Driver:
     """Single-objective Bayesian optimisation of the gains (the paper's choice)."""
     from daimyo_mdao.drivers import DaimyoBODriver
 
+    lo, hi = np.asarray(settings.gain_lower), np.asarray(settings.gain_upper)
+    warm = [g for g in settings.initial_gains
+            if np.all(np.asarray(g) >= lo) and np.all(np.asarray(g) <= hi)]
     return DaimyoBODriver(n_initial=settings.n_initial, max_iterations=settings.max_iterations,
-                          stop_fraction=settings.stop_fraction, seed=settings.bo_seed)
+                          stop_fraction=settings.stop_fraction, seed=settings.bo_seed,
+                          initial_points=[list(g) for g in warm] or None)
 
 
 def passed_inputs(missions: Sequence[str], surrogate_shapes: Mapping | None) -> dict[str, str]:
@@ -237,7 +254,16 @@ def tuning_subproblem(n_nodes: int, settings: TuningSettings = TuningSettings(),
         problem_factory=tuning_problem_factory(n_nodes, settings, missions, surrogate_shapes,
                                                driver_factory),
         inputs=passed_inputs(missions, surrogate_shapes), outputs=dict(TUNING_OUTPUTS),
+        describe_failure=_describe_tuning_failure,
     )
+
+
+def _describe_tuning_failure(prob: om.Problem) -> str:
+    """Say why the FCP failed: how many gain candidates were flown, none flew everything."""
+    ev = getattr(prob.driver, "evaluated", None)
+    n = 0 if ev is None else len(ev)
+    return (f"no gain set flew every sample of every mission ({n} candidates tried); "
+            "the design is not flyable with this controller and tuning budget")
 
 
 # --------------------------------------------------------------------------------------

@@ -62,6 +62,9 @@ class SubproblemComp(om.ExplicitComponent):
                              desc="Callable check(prob) raising om.AnalysisError on failure")
         self.options.declare("run_driver", default=True, types=bool,
                              desc="Run the inner driver (True) or only the inner model")
+        self.options.declare("describe_failure", default=None, allow_none=True,
+                             desc="Callable describe_failure(prob) -> str explaining a failed "
+                                  "inner driver in the AnalysisError message")
         self._inner: om.Problem | None = None
         self.last_run_time_s = float("nan")
         self.n_runs = 0
@@ -81,6 +84,11 @@ class SubproblemComp(om.ExplicitComponent):
         prob = factory()
         if not isinstance(prob, om.Problem):
             raise TypeError(f"{self.msginfo}: problem_factory must return an om.Problem")
+        # Run every inner component at every inner evaluation: with OpenMDAO's default
+        # pre/opt/post grouping, components that feed no objective or constraint run only
+        # after the driver, so a passed-out output would not belong to the evaluated points
+        # and a failure there would mask the driver's own failure report.
+        prob.options["group_by_pre_opt_post"] = False
         prob.setup()
         prob.final_setup()
         self._inner = prob
@@ -131,8 +139,12 @@ class SubproblemComp(om.ExplicitComponent):
             self.last_run_time_s = time.perf_counter() - t0
         if failed:
             self.n_failures += 1
+            why = ""
+            describe = self.options["describe_failure"]
+            if describe is not None:
+                why = f": {describe(prob)}"
             raise om.AnalysisError(
-                f"{self.pathname}: inner driver {type(prob.driver).__name__} reported failure"
+                f"{self.pathname}: inner driver {type(prob.driver).__name__} reported failure{why}"
             )
         check = self.options["check"]
         if check is not None:

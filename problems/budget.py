@@ -100,7 +100,7 @@ class Budget:
     def quick(cls) -> "Budget":
         """Return the ``quick`` budget (the default of ``make run``)."""
         return cls(name="quick", n_initial=10, max_iterations=10, n_samples=6,
-                   tuning_initial=6, tuning_iterations=4, tuning_samples=3, aero_doe=60)
+                   tuning_initial=6, tuning_iterations=6, tuning_samples=3, aero_doe=60)
 
     @classmethod
     def paper(cls) -> "Budget":
@@ -113,7 +113,7 @@ class Budget:
     def tiny(cls) -> "Budget":
         """Return a minimal budget for smoke tests (seconds, not a meaningful front)."""
         return cls(name="tiny", n_initial=3, max_iterations=1, n_samples=2, tuning_initial=2,
-                   tuning_iterations=0, tuning_samples=1, aero_doe=30, trajectory_nodes=41)
+                   tuning_iterations=0, tuning_samples=1, aero_doe=60, trajectory_nodes=41)
 
     @classmethod
     def named(cls, spec: str | Path) -> "Budget":

@@ -53,11 +53,12 @@ from daimyo_mdao.components.flat_ocp import (
     StateAssemblyComp,
     ocp_subproblem_comp,
 )
-from daimyo_mdao.components.flatness import COEFF_NAMES
+from daimyo_mdao.components.flatness import COEFF_NAMES, LFCoefficients
 from daimyo_mdao.components.geometry import GeometryMassComp
 from daimyo_mdao.components.missions import get_mission
 from daimyo_mdao.components.tuning import TuningSettings, tuning_subproblem
 from daimyo_mdao.drivers import DaimyoBODriver
+from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.tailsitter_architecture import (
     MISSION_NAMES,
@@ -90,8 +91,16 @@ class LFCoefficientsComp(om.ExplicitComponent):
             self.declare_partials("lf_coefficients", n, rows=[i], cols=[0], val=1.0)
 
     def compute(self, inputs, outputs):
-        """Stack the inputs."""
-        outputs["lf_coefficients"] = [inputs[n][0] for n in COEFF_NAMES]
+        """Stack the inputs; a non-physical set (no control authority) fails the design."""
+        values = {n: float(inputs[n][0]) for n in COEFF_NAMES}
+        try:
+            LFCoefficients.from_mapping(values)
+        except BadInputError as exc:
+            raise om.AnalysisError(
+                f"{self.pathname}: the design's low-fidelity model is not physical ({exc}); "
+                "e.g. an elevon without pitch or roll authority"
+            ) from None
+        outputs["lf_coefficients"] = [values[n] for n in COEFF_NAMES]
 
 
 class MissionBCGroup(om.Group):

@@ -43,6 +43,34 @@ file holds the whole history). Randomness comes only from
 functions of the data and the warm start, and the warm start is read back from the
 cases, so a resumed run proposes exactly the points an uninterrupted one would.
 
+Parallel evaluation under MPI. Run the script with ``mpirun -n P`` (mpi4py installed) and
+the driver does what ``om.DOEDriver`` does with ``procs_per_model``: ``_setup_comm``
+splits the problem's communicator into ``P / procs_per_model`` model groups (colour
+``rank % n_groups``), each group holding its own copy of the model. The designs to
+evaluate -- the initial design, and each batch of ``q`` proposals -- are dealt out in
+rounds of ``n_groups``, one design per group; after each round the results (the record
+and the model's vectors of every evaluation) are gathered on every rank, so every rank
+holds the same evaluated set, and every rank records the round's cases in the serial
+order from the gathered vectors -- the recorders write on rank 0 of the problem's
+communicator only, so ``cases.sql`` holds the same cases, in the same order, with the
+same success flags and ``msg`` as a serial run. Proposals are computed on rank 0 and
+broadcast (every rank would compute the same ones from the seed; broadcasting keeps
+the ranks in step even with non-reproducible floating point, and leaves the other
+cores free). An ``om.AnalysisError`` on any rank of a group fails that design; any
+other exception is recorded as an incomplete case and raised on every rank once the
+round is recorded (the rank that raised it re-raises the original). Without MPI
+(``openmdao.utils.mpi.MPI`` is None: not under an MPI launcher, or one process)
+nothing of this runs and mpi4py is never imported.
+
+Batch size. ``q="auto"`` and ``q=1`` (the default) both mean one proposal per model
+group: ``q = n_groups`` under MPI, 1 serially. The batch size is fixed when a run
+starts and recorded with every case; a resumed run keeps the recorded batch size
+whatever the number of ranks it now runs on (unless an explicit ``q > 1`` is given),
+so a run killed on 2 ranks and resumed serially, or the reverse, evaluates the same
+designs as an uninterrupted run. Each rank reads the resume file itself (it must be
+on a file system every rank sees); the ranks check that they read the same cases.
+A kill under MPI loses the completed evaluations of the round in progress only.
+
 Results after ``run_driver()``: :attr:`DaimyoBODriver.evaluated` (an
 :class:`EvaluatedSet`), :meth:`DaimyoBODriver.pareto_set`, :meth:`DaimyoBODriver.best`,
 :attr:`DaimyoBODriver.hypervolume_history` (one value after the initial design and one
@@ -63,9 +91,11 @@ P(success)); noisy incumbents are the kriging means at the evaluated points
 from __future__ import annotations
 
 import contextlib
+import copy
 import math
 import sys
 import time
+import traceback
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,12 +104,14 @@ from typing import Any
 import numpy as np
 import openmdao.api as om
 from openmdao.core.driver import Driver, RecordingDebugging
+from openmdao.utils.mpi import MPI
 from scipy.stats import qmc
 
 from daimyo_mdao.drivers.acquisition_optimizer import DifferentialEvolutionMaximizer
 from daimyo_mdao.drivers.records import EvaluatedSet, Record, split_vector
 from daimyo_mdao.drivers.safe_acquisition import IMPROVEMENT_MODES, LOG_FLOOR, SafeAcquisition
 from daimyo_mdao.drivers.settings import BOSettings
+from daimyo_mdao.mpi import call_on_root
 from daimyo_mdao.surrogates.acquisition import hypervolume, non_dominated
 from daimyo_mdao.surrogates.classifier import FailureClassifier
 from daimyo_mdao.surrogates.gp import GPHyperparameters, KrigingSurrogate
@@ -93,6 +125,35 @@ class _Plan:
     log_acq: np.ndarray
     mode: str
     hyper: dict[str, Any] | None
+
+
+@dataclass
+class _Task:
+    """One design to evaluate: unit-cube point and its place in the run."""
+
+    u: np.ndarray
+    iteration: int
+    index: int
+    mode: str
+    plan: _Plan | None = None
+    j: int = 0
+
+
+@dataclass
+class _Outcome:
+    """What a rank sends about its evaluation of a round (MPI)."""
+
+    rec: Record
+    fatal: str | None
+    seconds: float
+    state: tuple
+
+
+def _check_q(name: str, value: Any) -> None:
+    if value == "auto":
+        return
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"option '{name}' must be an integer >= 1 or 'auto', got {value!r}")
 
 
 def _check_callable(name: str, value: Any) -> None:
@@ -150,6 +211,11 @@ class DaimyoBODriver(Driver):
         self.hypervolume_ref_point: np.ndarray | None = None
         self.stop_reason = ""
         self._first_log_acq: float | None = None
+        self._problem_comm: Any = None
+        self._model_comm: Any = None
+        self._n_groups = 1
+        self._color = 0
+        self._q = 1
 
     def _declare_options(self) -> None:
         declare = self.options.declare
@@ -159,7 +225,12 @@ class DaimyoBODriver(Driver):
                 desc="BO iterations after the initial design (paper: 200)")
         declare("max_evaluations", default=None, types=(int, type(None)), allow_none=True,
                 desc="Total evaluation budget including the initial design; None: no limit")
-        declare("q", default=1, types=int, lower=1, desc="Proposals per iteration (batch size)")
+        declare("q", default=1, types=(int, str), check_valid=_check_q,
+                desc="Proposals per iteration (batch size); 1 (default) or 'auto': one per "
+                     "model group under MPI (P / procs_per_model), 1 serially")
+        declare("procs_per_model", default=1, types=int, lower=1,
+                desc="Processes per model under MPI; the P processes form P / procs_per_model "
+                     "groups that evaluate designs in parallel")
         declare("batch_strategy", default="kriging_believer",
                 values=("kriging_believer", "constant_liar"),
                 desc="How pending proposals enter the surrogates within a batch")
@@ -191,6 +262,11 @@ class DaimyoBODriver(Driver):
                 check_valid=_check_maximizer,
                 desc="Object with maximize(func, dim, rng, seeds); None: "
                      "DifferentialEvolutionMaximizer()")
+        declare("initial_points", default=None, allow_none=True,
+                types=(list, tuple, np.ndarray, type(None)),
+                desc="Known designs evaluated first, replacing the first Sobol points of the "
+                     "initial design: an (k, n) array or a list of {name: value} dicts, in "
+                     "the values the driver sees (model units unless ref/scaler are given)")
         declare("restore_best", default=True, types=bool,
                 desc="One objective: leave the model at the best point after the run")
         declare("verbose", default=False, types=bool, desc="Progress on stderr")
@@ -199,12 +275,71 @@ class DaimyoBODriver(Driver):
     def _get_name(self) -> str:
         return "DaimyoBO"
 
+    def _setup_comm(self, comm: Any) -> Any:
+        """Split the problem's communicator into model groups (as ``om.DOEDriver``).
+
+        Parameters
+        ----------
+        comm : MPI.Comm or FakeComm or None
+            The problem's communicator.
+
+        Returns
+        -------
+        MPI.Comm or FakeComm or None
+            The communicator of this process's model group.
+        """
+        self._problem_comm = comm
+        self._model_comm = comm
+        self._n_groups, self._color = 1, 0
+        if MPI is None or comm is None or comm.size == 1:
+            return comm
+        per_model = self.options["procs_per_model"]
+        if comm.size % per_model:
+            raise RuntimeError(
+                f"{self.msginfo}: {comm.size} processes cannot be split into models of "
+                f"procs_per_model={per_model} each; run on a multiple of {per_model} processes "
+                f"or choose a procs_per_model that divides {comm.size}")
+        n_groups = comm.size // per_model
+        if n_groups == 1:
+            return comm
+        self._n_groups = n_groups
+        self._color = comm.rank % n_groups
+        self._model_comm = comm.Split(self._color)
+        return self._model_comm
+
+    @property
+    def n_groups(self) -> int:
+        """Number of model groups evaluating designs in parallel (1 without MPI)."""
+        return self._n_groups
+
+    def _setup_recording(self) -> None:
+        """Record on rank 0 of the problem's communicator only (every case passes there)."""
+        if self._n_groups > 1:
+            for recorder in self._rec_mgr:
+                recorder.record_on_process = self._problem_comm.rank == 0
+        super()._setup_recording()
+
     def _setup_driver(self, problem: om.Problem) -> None:
         super()._setup_driver(problem)
         self._setup_spaces()
         if self.options["resume"] and not self._resume_loaded:
             self._resume_records = self._load_resume()
             self._resume_loaded = True
+            self._check_same_resume()
+
+    def _check_same_resume(self) -> None:
+        """Every rank read its own copy of the resume file: check they read the same."""
+        comm = self._problem_comm
+        if MPI is None or comm is None or comm.size == 1:
+            return
+        recs = self._resume_records or []
+        mine = (len(recs), [(r.iteration, r.index) for r in recs])
+        seen = comm.allgather(mine)
+        if any(other != seen[0] for other in seen):
+            counts = ", ".join(f"rank {i}: {n}" for i, (n, _) in enumerate(seen))
+            raise RuntimeError(
+                f"{self.msginfo}: the ranks read different cases from the resume file "
+                f"({counts}); put it on a file system every rank sees, unchanged during setup")
 
     def _setup_spaces(self) -> None:
         """Unit-cube map of the design variables; bounds of the constraints."""
@@ -328,7 +463,8 @@ class DaimyoBODriver(Driver):
 
     # ------------------------------------------------------------------- util
     def _log(self, text: str) -> None:
-        if self.options["verbose"]:
+        comm = self._problem_comm
+        if self.options["verbose"] and (comm is None or comm.rank == 0):
             sys.stderr.write(f"[DaimyoBO] {text}\n")
             sys.stderr.flush()
 
@@ -342,53 +478,181 @@ class DaimyoBODriver(Driver):
                 sampler.fast_forward(start)
             return sampler.random(count)
 
+    def _initial_points_unit(self) -> np.ndarray:
+        """Return the ``initial_points`` option mapped to the unit cube (k, dim)."""
+        pts = self.options["initial_points"]
+        if pts is None or len(pts) == 0:
+            return np.zeros((0, self._dim))
+        rows = []
+        for p in pts:
+            if isinstance(p, dict):
+                unknown = sorted(set(p) - {n for n, _ in self._dv_layout})
+                if unknown:
+                    raise ValueError(f"{self.msginfo}: initial_points name unknown design "
+                                     f"variable(s) {', '.join(unknown)}")
+                vec = self._flatten(p, self._dv_layout)
+            else:
+                vec = np.asarray(p, dtype=float).ravel()
+            if vec.size != self._dim or not np.all(np.isfinite(vec)):
+                raise ValueError(f"{self.msginfo}: each initial point needs {self._dim} finite "
+                                 "values (every design variable)")
+            u = (vec - self._lower) / self._span
+            if np.any(u < -1e-9) or np.any(u > 1 + 1e-9):
+                raise ValueError(f"{self.msginfo}: initial point {vec.tolist()} lies outside "
+                                 "the design variable bounds")
+            rows.append(np.clip(u, 0.0, 1.0))
+        return np.asarray(rows)
+
     def _n_initial(self) -> int:
         n = self.options["n_initial"]
         return max(2, 11 * self._dim - 5) if n is None else n
 
     # -------------------------------------------------------------- evaluation
-    def _evaluate(self, u: np.ndarray, iteration: int, index: int, mode: str,
-                  plan: _Plan | None, j: int) -> Record:
-        """Run the model at unit-cube point ``u`` and record the case."""
-        u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+    def _new_record(self, task: _Task) -> Record:
+        plan = task.plan
+        return Record(iteration=task.iteration, index=task.index,
+                      u=np.clip(np.asarray(task.u, dtype=float), 0.0, 1.0), success=False,
+                      mode=task.mode, hyper=None if plan is None else plan.hyper,
+                      log_acq=None if plan is None else float(plan.log_acq[task.j]), q=self._q)
+
+    def _set_point(self, u: np.ndarray) -> None:
+        """Set the model's design variables to unit-cube point ``u``."""
         x = self._lower + u * self._span
         self._vectors["design_var"].set_data(x, driver_scaling=True)
         self._set_design_vars(driver_scaling=True)
+
+    def _compute(self, rec: Record) -> None:
+        """Run the model at the point set and fill ``rec`` (failure_exceptions: failed)."""
         model = self._problem().model
-        rec = Record(iteration=iteration, index=index, u=u, success=False, mode=mode,
-                      hyper=None if plan is None else plan.hyper,
-                      log_acq=None if plan is None else float(plan.log_acq[j]))
+        try:
+            with model._relevance.nonlinear_active("iter"):
+                self._run_solve_nonlinear()
+        except self.options["failure_exceptions"] as err:
+            rec.error = f"{type(err).__name__}: {err}"
+        rec.x_model = self._flatten(self.get_design_var_values(driver_scaling=False),
+                                    self._dv_layout)
+        if not rec.error:
+            y = self._flatten(self.get_objective_values(), self._obj_layout)
+            g = self._flatten(self.get_constraint_values(), self._con_layout)
+            if np.all(np.isfinite(y)) and np.all(np.isfinite(g)):
+                rec.success, rec.y, rec.g = True, y, g
+                rec.y_model = self._flatten(self.get_objective_values(driver_scaling=False),
+                                            self._obj_layout)
+                rec.g_model = self._flatten(
+                    self.get_constraint_values(driver_scaling=False), self._con_layout)
+            else:
+                rec.error = "non-finite objective or constraint"
+
+    def _evaluate_tasks(self, tasks: list[_Task]) -> None:
+        """Evaluate and record ``tasks`` in order, appending to ``self._records``."""
+        if self._n_groups == 1:
+            for task in tasks:
+                self._evaluate(task)
+            return
+        for start in range(0, len(tasks), self._n_groups):
+            self._evaluate_round(tasks[start:start + self._n_groups])
+
+    def _evaluate(self, task: _Task) -> None:
+        """Run the model at one task's point and record the case (one model group)."""
+        rec = self._new_record(task)
+        self._set_point(rec.u)
         t0 = time.perf_counter()
         # an exception that escapes the block still records the case: mark it incomplete
         self._rec_meta = {"success": 0, "msg": rec.to_msg(complete=False)}
         with RecordingDebugging(self._get_name(), self.iter_count, self):
-            try:
-                with model._relevance.nonlinear_active("iter"):
-                    self._run_solve_nonlinear()
-            except self.options["failure_exceptions"] as err:
-                rec.error = f"{type(err).__name__}: {err}"
-            rec.x_model = self._flatten(self.get_design_var_values(driver_scaling=False),
-                                        self._dv_layout)
-            if not rec.error:
-                y = self._flatten(self.get_objective_values(), self._obj_layout)
-                g = self._flatten(self.get_constraint_values(), self._con_layout)
-                if np.all(np.isfinite(y)) and np.all(np.isfinite(g)):
-                    rec.success, rec.y, rec.g = True, y, g
-                    rec.y_model = self._flatten(self.get_objective_values(driver_scaling=False),
-                                                self._obj_layout)
-                    rec.g_model = self._flatten(
-                        self.get_constraint_values(driver_scaling=False), self._con_layout)
-                else:
-                    rec.error = "non-finite objective or constraint"
+            self._compute(rec)
             self._rec_meta = {"success": int(rec.success), "msg": rec.to_msg()}
         self.iter_count += 1
+        self._keep(rec, time.perf_counter() - t0)
+
+    def _evaluate_round(self, tasks: list[_Task]) -> None:
+        """Evaluate up to ``n_groups`` tasks in parallel, one per model group (MPI).
+
+        Task ``k`` runs on group ``k``; the outcomes (records and model vectors) are
+        gathered on every rank, and every rank then records the cases in task order
+        from the gathered vectors (only rank 0's recorders write), so all ranks keep the
+        same records and iteration counter.
+        """
+        comm = self._problem_comm
+        me = self._model_comm.rank
+        outcome: _Outcome | None = None
+        original: BaseException | None = None
+        if self._color < len(tasks):
+            rec = self._new_record(tasks[self._color])
+            t0 = time.perf_counter()
+            fatal = None
+            try:
+                self._set_point(rec.u)
+                self._compute(rec)
+            except Exception as exc:  # raised on every rank once the round is recorded
+                original = exc
+                fatal = traceback.format_exc()
+                rec.error = f"{type(exc).__name__}: {exc}"
+            outcome = _Outcome(rec, fatal, time.perf_counter() - t0, self._model_state())
+            own_state = outcome.state
+        else:
+            own_state = self._model_state()
+        gathered = comm.allgather((self._color, me, outcome))
+        failure: tuple[int, str] | None = None
+        for k in range(len(tasks)):
+            group = {i: out for c, i, out in gathered if c == k}
+            owner = next(r for r, (c, i, _) in enumerate(gathered) if c == k and i == 0)
+            rec = group[0].rec
+            errors = [o.rec.error for _, o in sorted(group.items()) if o.rec.error]
+            if rec.success and errors:  # failed on another rank of the group
+                rec.success, rec.y, rec.g, rec.y_model, rec.g_model = False, None, None, None, None
+                rec.error = errors[0]
+            fatal = next((o.fatal for _, o in sorted(group.items()) if o.fatal), None)
+            self._load_model_state(group[me].state)
+            complete = fatal is None
+            self._rec_meta = {"success": int(rec.success and complete),
+                              "msg": rec.to_msg(complete=complete)}
+            with RecordingDebugging(self._get_name(), self.iter_count, self):
+                pass  # the case was evaluated by group k; its vectors are loaded
+            self.iter_count += 1
+            if not complete:
+                failure = failure or (owner, fatal)
+                continue
+            self._keep(rec, group[0].seconds, state=group[me].state, where=f" on rank {owner}")
+        self._load_model_state(own_state)
+        if failure is not None:
+            if original is not None:
+                raise original
+            raise RuntimeError(f"{self.msginfo}: an evaluation on rank {failure[0]} raised "
+                               f"(its case is recorded as incomplete):\n{failure[1]}")
+
+    def _model_state(self) -> tuple:
+        """Return copies of the model's nonlinear vectors and discrete variables."""
+        model = self._problem().model
+        return (model._outputs.asarray(copy=True), model._inputs.asarray(copy=True),
+                model._residuals.asarray(copy=True),
+                {k: copy.deepcopy(v) for k, v in model._discrete_outputs.items()},
+                {k: copy.deepcopy(v) for k, v in model._discrete_inputs.items()})
+
+    def _load_model_state(self, state: tuple) -> None:
+        model = self._problem().model
+        outputs, inputs, residuals, discrete_out, discrete_in = state
+        model._outputs.set_val(outputs)
+        model._inputs.set_val(inputs)
+        model._residuals.set_val(residuals)
+        for k, v in discrete_out.items():
+            model._discrete_outputs[k] = copy.deepcopy(v)
+        for k, v in discrete_in.items():
+            model._discrete_inputs[k] = copy.deepcopy(v)
+
+    def _keep(self, rec: Record, seconds: float, state: tuple | None = None,
+              where: str = "") -> None:
+        """Append an evaluated record; keep the model state of a new best (one objective)."""
         if rec.success and self._is_new_best(rec):
-            rec.snapshot = (model._outputs.asarray(copy=True), model._inputs.asarray(copy=True))
+            if state is None:
+                model = self._problem().model
+                state = (model._outputs.asarray(copy=True), model._inputs.asarray(copy=True))
+            rec.snapshot = (state[0], state[1])
             for other in self._records:
                 other.snapshot = None
         status = "ok" if rec.success else f"FAILED ({rec.error})"
-        self._log(f"it {iteration} #{index}: {status} in {time.perf_counter() - t0:.2f} s")
-        return rec
+        self._log(f"it {rec.iteration} #{rec.index}: {status} in {seconds:.2f} s{where}")
+        self._records.append(rec)
 
     def _is_feasible(self, g: np.ndarray | None) -> bool:
         if g is None:
@@ -425,24 +689,29 @@ class DaimyoBODriver(Driver):
         for rec in resumed:
             self._rerecord(rec)
             records.append(rec)
+        self._q = self._batch_size(resumed)
 
         budget = self.options["max_evaluations"]
         budget = math.inf if budget is None else budget
         n0 = self._n_initial()
         done = {(r.iteration, r.index) for r in records}
         doe = self._sobol(0, n0)
+        given = self._initial_points_unit()
+        doe[: min(len(given), n0)] = given[:n0]
+        tasks = []
         for j in range(n0):
-            if len(records) >= budget:
+            if len(records) + len(tasks) >= budget:
                 break
             if (0, j) not in done:
-                records.append(self._evaluate(doe[j], 0, j, "doe", None, 0))
+                tasks.append(_Task(doe[j], 0, j, "doe"))
+        self._evaluate_tasks(tasks)
         self._log(f"initial design: {sum(r.success for r in records)} of {len(records)} ok")
 
         warm: dict[str, Any] | None = None
         self.stop_reason = "max_iterations"
         for t in range(1, self.options["max_iterations"] + 1):
             before = [r for r in records if r.iteration < t]
-            planned = int(min(self.options["q"], budget - len(before)))
+            planned = int(min(self._q, budget - len(before)))
             if planned <= 0:
                 self.stop_reason = "max_evaluations"
                 break
@@ -454,8 +723,10 @@ class DaimyoBODriver(Driver):
                     self._first_log_acq = first.log_acq
                 continue
             t0 = time.perf_counter()
+            # under MPI rank 0 plans and broadcasts (an exception there is raised everywhere)
+            comm = self._problem_comm if self._n_groups > 1 else None
             with _blas_limit(self.options["settings"].blas_threads):
-                plan = self._plan(t, before, warm, planned)
+                plan = call_on_root(comm, self._plan, t, before, warm, planned)
             lead = float(plan.log_acq[0])
             if plan.mode in IMPROVEMENT_MODES:
                 if self._first_log_acq is None:
@@ -468,9 +739,8 @@ class DaimyoBODriver(Driver):
                     break
             self._log(f"it {t}: {plan.mode}, log acquisition {lead:.4g}, "
                       f"planned in {time.perf_counter() - t0:.2f} s")
-            for j in range(planned):
-                if j not in existing:
-                    records.append(self._evaluate(plan.points[j], t, j, plan.mode, plan, j))
+            self._evaluate_tasks([_Task(plan.points[j], t, j, plan.mode, plan, j)
+                                  for j in range(planned) if j not in existing])
             warm = plan.hyper
 
         self._finish(records)
@@ -478,6 +748,20 @@ class DaimyoBODriver(Driver):
         if self.options["restore_best"]:
             self._restore_best()
         return not bool(np.any(feasible))
+
+    def _batch_size(self, resumed: list[Record]) -> int:
+        """Return the run's batch size.
+
+        An explicit ``q > 1``; else the batch size recorded by the resumed run; else one
+        proposal per model group.
+        """
+        q = self.options["q"]
+        if q != "auto" and q != 1:
+            return int(q)
+        for rec in reversed(resumed):
+            if rec.q is not None:
+                return int(rec.q)
+        return self._n_groups
 
     # ------------------------------------------------------------ proposals
     def _new_surrogate(self) -> Any:
@@ -504,7 +788,7 @@ class DaimyoBODriver(Driver):
         if n_ok < min_points:
             # too few successes to model: continue the Sobol sequence
             n0 = self._n_initial()
-            pts = self._sobol(n0 + (t - 1) * self.options["q"], planned)
+            pts = self._sobol(n0 + (t - 1) * self._q, planned)
             return _Plan(pts, np.zeros(planned), "space-filling", warm)
 
         u_ok = u_all[ok]

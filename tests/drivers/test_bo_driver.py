@@ -405,3 +405,21 @@ def test_settings_are_validated():
         BOSettings(hei="approximate")
     with pytest.raises(ValueError, match="noise_bounds"):
         BOSettings(noise_bounds=(1.0, 0.1))
+
+
+def test_initial_points_are_evaluated_first_and_validated():
+    # a known optimum of Branin given as a warm start is the first case and the best
+    pts = [{"x1": np.pi, "x2": 2.275}, [9.42478, 2.475]]
+    prob, _ = branin_problem(n_initial=5, max_iterations=0, seed=3, initial_points=pts)
+    prob.run_driver()
+    ev = prob.driver.evaluated
+    assert len(ev) == 5
+    assert np.allclose(ev.X[0], [np.pi, 2.275]) and np.allclose(ev.X[1], [9.42478, 2.475])
+    assert prob.driver.best()["objectives"]["f"][0] == pytest.approx(BRANIN_MIN, abs=1e-4)
+    # the remaining initial points are still the Sobol ones of the same seed
+    ref, _ = branin_problem(n_initial=5, max_iterations=0, seed=3)
+    ref.run_driver()
+    assert np.allclose(ev.X[2:], ref.driver.evaluated.X[2:])
+    bad, _ = branin_problem(n_initial=5, max_iterations=0, initial_points=[[50.0, 1.0]])
+    with pytest.raises(ValueError, match="outside the design variable bounds"):
+        bad.run_driver()

@@ -1,0 +1,114 @@
+"""The end-to-end problem at tiny size: structure, a recorded run, its summary and plots."""
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES
+from daimyo_mdao.drivers import DaimyoBODriver
+from daimyo_mdao.errors import BadInputError
+from daimyo_mdao.problems.budget import Budget
+from daimyo_mdao.problems.daimyo_tailsitter import build_problem
+from daimyo_mdao.problems.run import hypervolume_2d, pareto_indices, report, run_daimyo
+from daimyo_mdao.problems.tailsitter_architecture import outer_subsystem_names
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_build_problem_structure_and_bounds():
+    prob = build_problem(Budget.tiny(), seed=3, verbose=False)
+    assert isinstance(prob.driver, DaimyoBODriver)
+    assert prob.driver.options["n_initial"] == 3 and prob.driver.options["seed"] == 3
+    prob.setup()
+    prob.final_setup()
+    names = [s.name for s in prob.model.system_iter(recurse=False)]
+    assert [n for n in names if not n.startswith("_")] == list(outer_subsystem_names())
+    dvs = prob.model.get_design_vars(use_prom_ivc=True)
+    assert set(dvs) == set(DESIGN_VARIABLE_NAMES)
+    for n in DESIGN_VARIABLE_NAMES:
+        spec = DESIGN_VARIABLES[n]
+        assert dvs[n]["units"] == spec.units
+        # stored scaled; no scaler given, so the bounds are the paper's (deg for twists)
+        assert dvs[n]["lower"] == pytest.approx(spec.lower)
+        assert dvs[n]["upper"] == pytest.approx(spec.upper)
+    assert set(prob.model.get_objectives(use_prom_ivc=True)) == {"thrust_mean",
+                                                                  "thrust_variance"}
+
+
+def test_pareto_and_hypervolume_known_values():
+    pts = np.array([[1.0, 5.0], [2.0, 2.0], [3.0, 3.0], [4.0, 1.0], [np.nan, 0.0], [2.0, 2.0]])
+    assert pareto_indices(pts).tolist() == [0, 1, 3]
+    # staircase area up to (5, 6): (5-1)(6-5) + (5-2)(5-2) + (5-4)(2-1)
+    assert hypervolume_2d(pts[[0, 1, 3]], np.array([5.0, 6.0])) == pytest.approx(4 + 9 + 1)
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "out"
+    assert run_daimyo("tiny", out, seed=0) == 0
+    return out
+
+
+def test_tiny_run_writes_the_contract_files(tiny_run):
+    out = tiny_run
+    for name in ("run.json", "cases.sql", "summary.json", "baseline.json", "pareto.png",
+                 "pareto.pdf", "planforms.png", "planforms.pdf"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("pareto", "baseline", "n_evaluations", "n_failed", "wall_time_s"):
+        assert key in summary
+    budget = Budget.tiny()
+    assert summary["n_evaluations"] == budget.n_initial + budget.max_iterations
+    assert 0 <= summary["n_failed"] <= summary["n_evaluations"]
+    assert summary["wall_time_s"] > 0
+    base = summary["baseline"]
+    assert set(base["variables"]) == set(DESIGN_VARIABLE_NAMES)
+    if base["success"]:
+        assert base["mean"] > 0 and base["variance"] >= 0
+        assert set(base["gains"]) == {"kq_p", "kq_d", "kq_i", "kp_p", "kp_d", "kp_i"}
+    ok = [e for e in summary["evaluations"] if e["success"]]
+    assert len(summary["pareto"]) <= len(ok)
+    for p in summary["pareto"]:
+        assert set(p) >= {"variables", "gains", "mean", "variance"}
+        assert set(p["variables"]) == set(DESIGN_VARIABLE_NAMES)
+        # no successful evaluation dominates a Pareto design
+        assert not any(e["mean"] <= p["mean"] and e["variance"] <= p["variance"]
+                       and (e["mean"] < p["mean"] or e["variance"] < p["variance"]) for e in ok)
+
+
+def test_tiny_run_refuses_a_second_run_and_report_rewrites_plots(tiny_run):
+    before = sorted(p.name for p in tiny_run.iterdir())
+    with pytest.raises(BadInputError, match="holds another run"):
+        run_daimyo("tiny", tiny_run, seed=0)
+    with pytest.raises(BadInputError, match="different seed"):
+        run_daimyo("tiny", tiny_run, seed=1, resume=True)
+    assert sorted(p.name for p in tiny_run.iterdir()) == before
+    (tiny_run / "pareto.png").unlink()
+    paths = report(tiny_run)
+    assert (tiny_run / "pareto.png").is_file() and paths
+
+
+def test_readme_commands_and_ci():
+    readme = (REPO / "README.md").read_text()
+    first_block = re.search(r"```bash\n(.*?)```", readme, re.S).group(1)
+    assert first_block.splitlines()[0].startswith("make run")
+    assert first_block.splitlines()[1].startswith("make test")
+    assert "make test" in (REPO / ".ci" / "run").read_text()
+    dry = subprocess.run(["make", "-n", "run"], cwd=REPO, capture_output=True, text=True)
+    assert dry.returncode == 0
+    assert "daimyo run --budget quick --out out/" in dry.stdout
+    dry = subprocess.run(["make", "-n", "test"], cwd=REPO, capture_output=True, text=True)
+    assert "pytest" in dry.stdout and "ruff check" in dry.stdout
+
+
+def test_run_help_lists_the_contract_options():
+    r = subprocess.run([sys.executable, "-m", "daimyo_mdao.cli", "run", "--help"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0
+    for opt in ("--budget", "--out", "--resume", "--seed"):
+        assert opt in r.stdout
