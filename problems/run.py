@@ -302,6 +302,9 @@ def run_daimyo(
     source = prepare_run_folder(folder, meta, resume)
     if builder is None:
         from daimyo_mdao.problems.daimyo_tailsitter import build_problem as builder
+        from daimyo_mdao.problems.reality_gap import run_gap_post
+
+        post = run_gap_post if post is None else post
     t0 = time.perf_counter()
     prob = builder(budget, seed)
     if resume:
@@ -321,6 +324,7 @@ def run_daimyo(
     summary["baseline"] = baseline
     summary["stop_reason"] = getattr(prob.driver, "stop_reason", "")
     if post is not None:
+        _progress("post-processing (reality gap of the baseline and the Pareto designs)")
         post(folder, summary, budget, seed)
     _atomic_json(folder / SUMMARY_FILE, summary)
     write_plots(folder, summary)

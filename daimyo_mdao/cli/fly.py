@@ -27,6 +27,7 @@ from daimyo_mdao.cli.common import (
     writable_dir,
 )
 from daimyo_mdao.errors import BadInputError
+from daimyo_mdao.problems.figures import plot_flights
 
 #: Columns of the flown ``DIR/<mission>.csv`` (DESIGN.md "Trajectory files").
 CSV_COLUMNS = (
@@ -123,93 +124,6 @@ def write_csv(result, m: int, path: Path) -> None:
         blocks.append(np.column_stack([np.full(t.size, s), t, xi[s, 0], u[s, 0]]))
     np.savetxt(path, np.vstack(blocks), delimiter=",", header=",".join(CSV_COLUMNS),
                comments="", fmt="%.10g")
-
-
-def plot_flights(refs: list, result, path: Path, title: str = "") -> Path:
-    """Draw the paper's results figure: reference (dashed) against flown (solid) per mission.
-
-    Rows: position, attitude, body rates, thrust, elevons; one column per
-    mission; first, second and third components in blue, red and yellow as the
-    paper's. The flown line is sample 0; with several samples the band is the
-    Monte Carlo spread (minimum to maximum over the samples that flew).
-
-    Parameters
-    ----------
-    refs : list of ReferenceTrajectory
-        One per mission.
-    result : FlightResult
-        Flights with ``record=True``.
-    path : Path
-        Output file (``.png`` appended when it has no suffix).
-    title : str
-        Figure title.
-
-    Returns
-    -------
-    Path
-        The written file.
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from daimyo_mdao.components.emulator import DELTA_MAX, T_MAX, T_MIN
-
-    if not path.suffix:
-        path = path.with_suffix(".png")
-    deg = 180.0 / math.pi
-    colors = ("tab:blue", "tab:red", "gold")
-    ncol = len(refs)
-    fig = Figure(figsize=(3.6 * ncol + 0.6, 11.0), layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(5, ncol, squeeze=False, sharex="col")
-    rows = [  # (columns of xi or u, scale, labels, from inputs)
-        ((0, 1, 2), 1.0, ("x", "y", "z"), False),
-        ((3, 4, 5), deg, ("psi", "phi", "theta"), False),
-        ((9, 10, 11), deg, ("omega_x", "omega_y", "omega_z"), False),
-        ((0, 1), 1.0, ("T1", "T2"), True),
-        ((2, 3), deg, ("delta1", "delta2"), True),
-    ]
-    for j, ref in enumerate(refs):
-        ax = axes[:, j]
-        t = result.t[j]
-        ok = result.success[j, :, 0]
-        xi, u = result.xi[j][:, 0], result.u[j][:, 0]
-        for r, (cols, scale, labels, is_input) in enumerate(rows):
-            data = u if is_input else xi
-            ref_data = ref.u if is_input else ref.xi
-            for i, (col, lab) in enumerate(zip(cols, labels)):
-                if np.sum(ok) > 1:
-                    lo = np.nanmin(data[ok, :, col], axis=0) * scale
-                    hi = np.nanmax(data[ok, :, col], axis=0) * scale
-                    ax[r].fill_between(t, lo, hi, color=colors[i], alpha=0.2, lw=0)
-                ax[r].plot(t, data[0, :, col] * scale, color=colors[i], lw=1.2, label=lab)
-                # flown Euler angles are reported on the reference's (continuous) branch
-                ref_col = ref_data[:, col]
-                if not is_input and col in (3, 4, 5):
-                    ref_col = np.unwrap(ref_col)
-                ax[r].plot(ref.t, ref_col * scale, color=colors[i], lw=1.0, ls="--")
-        for lim in (T_MIN, T_MAX):
-            ax[3].axhline(lim, color="k", lw=0.6, ls=":")
-        for lim in (-DELTA_MAX, DELTA_MAX):
-            ax[4].axhline(lim * deg, color="k", lw=0.6, ls=":")
-        n_ok = int(np.sum(ok))
-        ax[0].set_title(f"{ref.mission} ({n_ok}/{ok.size} flew)", fontsize=10)
-        ax[4].set_xlabel("t [s]")
-        if j == 0:
-            for a, lab in zip(ax, ("position [m]", "attitude [deg]", "body rates [deg/s]",
-                                   "thrust [N]", "elevons [deg]")):
-                a.set_ylabel(lab)
-        for a in ax:
-            a.grid(True, lw=0.3)
-        if j == ncol - 1:
-            for a in ax:
-                a.legend(fontsize=7, loc="best")
-    if title:
-        fig.suptitle(title + "   (dashed: reference, solid: flown, band: Monte Carlo spread)",
-                     fontsize=10)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    return path
 
 
 def run(args: argparse.Namespace) -> int:

@@ -71,6 +71,18 @@ def test_tiny_run_writes_the_contract_files(tiny_run):
     if base["success"]:
         assert base["mean"] > 0 and base["variance"] >= 0
         assert set(base["gains"]) == {"kq_p", "kq_d", "kq_i", "kp_p", "kp_d", "kp_i"}
+    gap = summary["reality_gap"]
+    if base["success"]:
+        table = gap["baseline"]
+        for m in ("cruise", "turn", "takeoff", "landing"):
+            rec = table[m]
+            assert rec["thrust_integral_reference"] > 0
+            if rec["success"]:
+                assert 0 <= rec["rms_position_error"] <= rec["max_position_error"]
+                assert rec["thrust_integral_difference"] == pytest.approx(
+                    rec["thrust_integral_mean"] - rec["thrust_integral_reference"])
+        assert (out / "flights_baseline.png").is_file()
+        assert (out / "flights_baseline.pdf").is_file()
     ok = [e for e in summary["evaluations"] if e["success"]]
     assert len(summary["pareto"]) <= len(ok)
     for p in summary["pareto"]:
