@@ -824,8 +824,77 @@ class ReferenceComp(om.ExplicitComponent):
         partials["thrust_integral", "T"] = self._w @ (u[:, 0] + u[:, 1])
 
 
+class MissionBCGroup(om.Group):
+    """One mission's boundary-condition pre-problem (nested) and the OCP's initial guess.
+
+    Input ``c``; outputs ``T``, ``xi_in``, ``xi_out``, ``bc_thrust_integral``, the
+    chosen free entries ``free_<name>`` and ``coeffs_free0`` (the cubic projected
+    onto the B-spline basis).
+    """
+
+    def initialize(self):
+        """Declare options."""
+        self.options.declare("mission", types=(MissionSpec, str), desc="Mission (spec or name)")
+        self.options.declare("bc_nodes", default=BC_NUM_NODES, types=int,
+                             desc="Pre-problem grid")
+        self.options.declare("optimizer", default=None, allow_none=True,
+                             desc="Inner optimizer (None: IPOPT if available, else SLSQP)")
+
+    def setup(self):
+        """Pre-problem (nested) then the cubic projected onto the B-spline basis."""
+        mission = get_mission(self.options["mission"])
+        free = [f.name for f in mission.free if f.name != "T"]
+        self.add_subsystem(
+            "pre", bc_subproblem_comp(mission, self.options["bc_nodes"], self.options["optimizer"]),
+            promotes_inputs=["c"],
+            promotes_outputs=["T", "xi_in", "xi_out", "bc_thrust_integral"]
+            + [f"free_{n}" for n in free],
+        )
+        self.add_subsystem(
+            "guess", InitialGuessComp(mission=mission),
+            promotes_inputs=["T"] + [(n, f"free_{n}") for n in free],
+            promotes_outputs=["coeffs_free0"],
+        )
+
+
+class MissionOCPGroup(om.Group):
+    """One mission's B-spline flat OCP (nested) and its reference on the export grid.
+
+    Inputs ``T``, ``c``, ``xi_in``, ``xi_out``, ``coeffs_free0``; outputs ``coeffs``,
+    ``objective``, ``ocp_thrust_integral``, ``thrust_integral``, ``feasible`` and the
+    reference ``t`` (N,), ``xi`` (N, 12), ``u`` (N, 4), ``acc`` (N, 3),
+    ``omega_dot`` (N, 3) on ``ref_nodes`` nodes.
+    """
+
+    def initialize(self):
+        """Declare options."""
+        self.options.declare("ocp_nodes", default=OCP_NUM_NODES, types=int, desc="OCP grid")
+        self.options.declare("ref_nodes", default=REF_NUM_NODES, types=int,
+                             desc="Export grid of the reference trajectory")
+        self.options.declare("optimizer", default=None, allow_none=True,
+                             desc="Inner optimizer (None: IPOPT if available, else SLSQP)")
+
+    def setup(self):
+        """OCP subproblem, flat maps on the export grid, thrust integral."""
+        self.add_subsystem(
+            "solve", ocp_subproblem_comp(self.options["ocp_nodes"], self.options["optimizer"]),
+            promotes_inputs=["T", "c", "xi_in", "xi_out", "coeffs_free0"],
+            promotes_outputs=["coeffs", "objective", "ocp_thrust_integral"],
+        )
+        n = self.options["ref_nodes"]
+        self.add_subsystem("ref", FlatTrajectoryGroup(num_nodes=n),
+                           promotes_inputs=["coeffs", "T", "c"],
+                           promotes_outputs=["q", "omega", "omega_dot", "u", "flat_derivs"])
+        self.add_subsystem("state", StateAssemblyComp(num_nodes=n),
+                           promotes_inputs=["T", "q", "omega", "flat_derivs"],
+                           promotes_outputs=["t", "xi", "acc"])
+        self.add_subsystem("integral", ReferenceComp(num_nodes=n),
+                           promotes_inputs=["u", "T"],
+                           promotes_outputs=["thrust_integral", "feasible"])
+
+
 class MissionTrajectoryGroup(om.Group):
-    """One mission: pre-problem, initial guess, B-spline OCP and the reference trajectory.
+    """One mission: :class:`MissionBCGroup` then :class:`MissionOCPGroup`, all promoted.
 
     Inputs: ``c`` (low-fidelity coefficients). Outputs (promoted): ``T``, ``xi_in``,
     ``xi_out``, ``coeffs``, ``objective``, ``thrust_integral``, ``feasible`` and the
@@ -845,36 +914,14 @@ class MissionTrajectoryGroup(om.Group):
                              desc="Inner optimizer (None: IPOPT if available, else SLSQP)")
 
     def setup(self):
-        """Wire the subproblems."""
-        mission = self.options["mission"]
+        """Wire the two stages."""
         opt = self.options["optimizer"]
-        free = [f.name for f in mission.free if f.name != "T"]
-        self.add_subsystem(
-            "bc", bc_subproblem_comp(mission, self.options["bc_nodes"], opt),
-            promotes_inputs=["c"],
-            promotes_outputs=["T", "xi_in", "xi_out", "bc_thrust_integral"]
-            + [f"free_{n}" for n in free],
-        )
-        self.add_subsystem(
-            "guess", InitialGuessComp(mission=mission),
-            promotes_inputs=["T"] + [(n, f"free_{n}") for n in free],
-            promotes_outputs=["coeffs_free0"],
-        )
-        self.add_subsystem(
-            "ocp", ocp_subproblem_comp(self.options["ocp_nodes"], opt),
-            promotes_inputs=["T", "c", "xi_in", "xi_out", "coeffs_free0"],
-            promotes_outputs=["coeffs", "objective", "ocp_thrust_integral"],
-        )
-        n = self.options["ref_nodes"]
-        self.add_subsystem("ref", FlatTrajectoryGroup(num_nodes=n),
-                           promotes_inputs=["coeffs", "T", "c"],
-                           promotes_outputs=["q", "omega", "omega_dot", "u", "flat_derivs"])
-        self.add_subsystem("state", StateAssemblyComp(num_nodes=n),
-                           promotes_inputs=["T", "q", "omega", "flat_derivs"],
-                           promotes_outputs=["t", "xi", "acc"])
-        self.add_subsystem("integral", ReferenceComp(num_nodes=n),
-                           promotes_inputs=["u", "T"],
-                           promotes_outputs=["thrust_integral", "feasible"])
+        self.add_subsystem("bc", MissionBCGroup(mission=self.options["mission"],
+                                                bc_nodes=self.options["bc_nodes"],
+                                                optimizer=opt), promotes=["*"])
+        self.add_subsystem("ocp", MissionOCPGroup(ocp_nodes=self.options["ocp_nodes"],
+                                                  ref_nodes=self.options["ref_nodes"],
+                                                  optimizer=opt), promotes=["*"])
 
 
 class TrajectoryGroup(om.Group):

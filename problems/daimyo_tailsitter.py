@@ -43,19 +43,11 @@ import numpy as np
 import openmdao.api as om
 
 from daimyo_mdao.components.aero_avl import AeroOptions, AVLAeroComp, surrogate_array_shapes
-from daimyo_mdao.components.boundary_conditions import bc_subproblem_comp
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES, GAIN_NAMES
 from daimyo_mdao.components.emulator import REFERENCE_KEYS, Disturbances, EmulatorComp
-from daimyo_mdao.components.flat_ocp import (
-    FlatTrajectoryGroup,
-    InitialGuessComp,
-    ReferenceComp,
-    StateAssemblyComp,
-    ocp_subproblem_comp,
-)
+from daimyo_mdao.components.flat_ocp import MissionBCGroup, MissionOCPGroup
 from daimyo_mdao.components.flatness import COEFF_NAMES, LFCoefficients
 from daimyo_mdao.components.geometry import GeometryMassComp
-from daimyo_mdao.components.missions import get_mission
 from daimyo_mdao.components.tuning import TuningSettings, tuning_subproblem
 from daimyo_mdao.drivers import DaimyoBODriver
 from daimyo_mdao.errors import BadInputError
@@ -101,56 +93,6 @@ class LFCoefficientsComp(om.ExplicitComponent):
                 "e.g. an elevon without pitch or roll authority"
             ) from None
         outputs["lf_coefficients"] = [values[n] for n in COEFF_NAMES]
-
-
-class MissionBCGroup(om.Group):
-    """One mission's boundary-condition pre-problem and the OCP's initial guess."""
-
-    def initialize(self):
-        """Declare options."""
-        self.options.declare("mission", types=str, desc="Mission name")
-
-    def setup(self):
-        """Pre-problem (nested) then the cubic projected onto the B-spline basis."""
-        mission = get_mission(self.options["mission"])
-        free = [f.name for f in mission.free if f.name != "T"]
-        self.add_subsystem(
-            "pre", bc_subproblem_comp(mission),
-            promotes_inputs=["c"],
-            promotes_outputs=["T", "xi_in", "xi_out", "bc_thrust_integral"]
-            + [f"free_{n}" for n in free],
-        )
-        self.add_subsystem(
-            "guess", InitialGuessComp(mission=mission),
-            promotes_inputs=["T"] + [(n, f"free_{n}") for n in free],
-            promotes_outputs=["coeffs_free0"],
-        )
-
-
-class MissionOCPGroup(om.Group):
-    """One mission's B-spline flat OCP (nested) and its reference on the export grid."""
-
-    def initialize(self):
-        """Declare options."""
-        self.options.declare("num_nodes", types=int, desc="Export grid nodes")
-
-    def setup(self):
-        """OCP subproblem, flat maps on the export grid, thrust integral."""
-        n = self.options["num_nodes"]
-        self.add_subsystem(
-            "solve", ocp_subproblem_comp(),
-            promotes_inputs=["T", "c", "xi_in", "xi_out", "coeffs_free0"],
-            promotes_outputs=["coeffs", "objective", "ocp_thrust_integral"],
-        )
-        self.add_subsystem("ref", FlatTrajectoryGroup(num_nodes=n),
-                           promotes_inputs=["coeffs", "T", "c"],
-                           promotes_outputs=["q", "omega", "omega_dot", "u", "flat_derivs"])
-        self.add_subsystem("state", StateAssemblyComp(num_nodes=n),
-                           promotes_inputs=["T", "q", "omega", "flat_derivs"],
-                           promotes_outputs=["t", "xi", "acc"])
-        self.add_subsystem("integral", ReferenceComp(num_nodes=n),
-                           promotes_inputs=["u", "T"],
-                           promotes_outputs=["thrust_integral", "feasible"])
 
 
 def tuning_settings(budget: Budget, seed: int, disturbances: Disturbances,
@@ -213,7 +155,7 @@ def add_design_blocks(
     for m in missions:
         bc_name, ocp_name = mission_subsystem_names(m)
         model.add_subsystem(bc_name, MissionBCGroup(mission=m))
-        model.add_subsystem(ocp_name, MissionOCPGroup(num_nodes=n_nodes))
+        model.add_subsystem(ocp_name, MissionOCPGroup(ref_nodes=n_nodes))
         model.connect("aero.lf_coefficients", [f"{bc_name}.c", f"{ocp_name}.c"])
         for n in ("T", "xi_in", "xi_out", "coeffs_free0"):
             model.connect(f"{bc_name}.{n}", f"{ocp_name}.{n}")

@@ -1,0 +1,88 @@
+"""Time per design evaluation of the DAIMYO problem and the share of each XDSM block.
+
+Evaluates the baseline and a few Sobol designs of the design space through the
+whole inner loop (``run_model`` of the assembled problem, i.e. exactly what
+the outer BO does per design) for a budget (default: ``paper``), timing every
+top-level block, and extrapolates the whole run: (DoE + iterations) designs,
+serial and on two ranks.
+
+    python benchmarks/design_evaluation.py [--budget paper|quick|FILE] [--designs N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+from collections import defaultdict
+
+import numpy as np
+import openmdao.api as om
+from scipy.stats import qmc
+
+from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES, preset_design
+from daimyo_mdao.problems.budget import Budget
+from daimyo_mdao.problems.daimyo_tailsitter import build_problem, set_design
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--budget", default="paper")
+    p.add_argument("--designs", type=int, default=4, help="designs timed (baseline + Sobol)")
+    args = p.parse_args()
+    budget = Budget.named(args.budget)
+    warnings.simplefilter("ignore")
+    prob = build_problem(budget, seed=0, verbose=False)
+    prob.setup()
+    prob.final_setup()
+    times: dict[str, list[float]] = defaultdict(list)
+    current: dict[str, float] = {}
+    for sub in prob.model.system_iter(recurse=False):
+        if sub.name.startswith("_"):
+            continue
+        orig = sub._solve_nonlinear
+
+        def timed(orig=orig, name=sub.name):
+            t0 = time.perf_counter()
+            try:
+                return orig()
+            finally:
+                current[name] = current.get(name, 0.0) + time.perf_counter() - t0
+
+        sub._solve_nonlinear = timed
+    lo = np.array([DESIGN_VARIABLES[n].lower for n in DESIGN_VARIABLE_NAMES])
+    hi = np.array([DESIGN_VARIABLES[n].upper for n in DESIGN_VARIABLE_NAMES])
+    sobol = qmc.Sobol(len(lo), seed=0).random(max(args.designs - 1, 1))
+    designs = [preset_design("baseline")] + [
+        dict(zip(DESIGN_VARIABLE_NAMES, lo + u * (hi - lo))) for u in sobol]
+    totals, ok = [], []
+    for k, d in enumerate(designs[: args.designs]):
+        current.clear()
+        set_design(prob, d)
+        t0 = time.perf_counter()
+        try:
+            prob.run_model()
+            status = "ok"
+            ok.append(True)
+        except om.AnalysisError as exc:
+            status = f"failed ({str(exc)[:70]}...)"
+            ok.append(False)
+        total = time.perf_counter() - t0
+        totals.append(total)
+        for name, t in current.items():
+            times[name].append(t)
+        print(f"design {k}: {total:7.1f} s  {status}")
+    mean = float(np.mean(totals))
+    print(f"\nbudget {budget.name}: mean time per design evaluation {mean:.1f} s "
+          f"({sum(ok)} of {len(ok)} flew)")
+    print(f"{'block':<14} {'mean [s]':>9} {'share':>7}")
+    grand = sum(sum(v) for v in times.values())
+    for name, vals in sorted(times.items(), key=lambda kv: -sum(kv[1])):
+        print(f"{name:<14} {np.mean(vals):9.2f} {sum(vals) / grand:7.1%}")
+    n = budget.n_initial + budget.max_iterations
+    print(f"\nwhole run: {n} designs x {mean:.1f} s = {n * mean / 3600:.2f} h serial, "
+          f"{n * mean / 3600 / 2:.2f} h on two ranks (ideal); goal 2 h")
+
+
+if __name__ == "__main__":
+    main()
