@@ -53,7 +53,11 @@ class Budget:
         Iterations of the inner gain-tuning BO after its DoE.
     tuning_samples : int
         Monte Carlo samples per gain candidate during tuning (common random
-        numbers; the final UP uses ``n_samples``).
+        numbers: the first ``tuning_samples`` of the UP's ``n_samples``). The
+        named budgets use ``tuning_samples == n_samples``, so the final UP flies
+        exactly the samples the tuned gains were chosen on; fewer tuning samples
+        are cheaper but the tuned gains may then crash on an unseen sample,
+        which fails the design.
     aero_doe : int
         AVL states sampled per design for the force/moment surrogates (paper: 100).
     trajectory_nodes : int
@@ -99,21 +103,21 @@ class Budget:
     @classmethod
     def quick(cls) -> "Budget":
         """Return the ``quick`` budget (the default of ``make run``)."""
-        return cls(name="quick", n_initial=10, max_iterations=10, n_samples=6,
-                   tuning_initial=6, tuning_iterations=6, tuning_samples=3, aero_doe=60)
+        return cls(name="quick", n_initial=10, max_iterations=10, n_samples=4,
+                   tuning_initial=6, tuning_iterations=6, tuning_samples=4, aero_doe=60)
 
     @classmethod
     def paper(cls) -> "Budget":
         """Return the paper's budget (hours of run time)."""
         return cls(name="paper", n_initial=11 * 12 - 5, max_iterations=200, stop_fraction=1e-3,
-                   n_samples=16, tuning_initial=12, tuning_iterations=24, tuning_samples=8,
+                   n_samples=16, tuning_initial=12, tuning_iterations=24, tuning_samples=16,
                    aero_doe=100)
 
     @classmethod
     def tiny(cls) -> "Budget":
         """Return a minimal budget for smoke tests (seconds, not a meaningful front)."""
         return cls(name="tiny", n_initial=3, max_iterations=1, n_samples=2, tuning_initial=2,
-                   tuning_iterations=0, tuning_samples=1, aero_doe=60, trajectory_nodes=41)
+                   tuning_iterations=0, tuning_samples=2, aero_doe=60, trajectory_nodes=41)
 
     @classmethod
     def named(cls, spec: str | Path) -> "Budget":

@@ -160,11 +160,14 @@ def add_design_blocks(
         for n in ("T", "xi_in", "xi_out", "coeffs_free0"):
             model.connect(f"{bc_name}.{n}", f"{ocp_name}.{n}")
 
-    flight_inputs = ["lf_coefficients", "mass", "inertia", "lT_y", "delta_star"]
     settings = tuning_settings(budget, seed, disturbances, aero)
     model.add_subsystem("tuning", tuning_subproblem(n_nodes, settings, missions, shapes))
+    # the same disturbance streams per mission as the tuning's (common random numbers)
+    ids = tuple(MISSION_NAMES.index(m) if m in MISSION_NAMES else 10 + i
+                for i, m in enumerate(missions))
     model.add_subsystem("flight", EmulatorComp(
-        missions=missions, n_nodes=n_nodes, n_samples=budget.n_samples, seed=seed,
+        missions=missions, mission_ids=ids, n_nodes=n_nodes, n_samples=budget.n_samples,
+        seed=seed,
         aero=aero, surrogate_shapes=shapes, disturbances=disturbances))
     model.add_subsystem("up", MonteCarloUPComp(n_samples=budget.n_samples, units="N*s"),
                         promotes_outputs=[("mean", OBJECTIVES[0]),
@@ -181,7 +184,6 @@ def add_design_blocks(
             _, ocp_name = mission_subsystem_names(m)
             for key in REFERENCE_KEYS:
                 model.connect(f"{ocp_name}.{key}", f"{target}.ref_{m}_{key}")
-    del flight_inputs
     model.connect("tuning.gains", "flight.gains")
     model.connect("flight.thrust_samples", "up.values")
     model.connect("flight.sample_success", "up.success")
