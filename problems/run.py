@@ -299,22 +299,24 @@ def run_daimyo(
         raise BadInputError(f"seed must be a non-negative integer, got {seed!r}")
     folder = Path(out)
     meta = {"problem": problem_name, "budget": budget.to_dict(), "seed": seed}
-    source = prepare_run_folder(folder, meta, resume)
     if builder is None:
         from daimyo_mdao.problems.daimyo_tailsitter import build_problem as builder
         from daimyo_mdao.problems.reality_gap import run_gap_post
 
         post = run_gap_post if post is None else post
     t0 = time.perf_counter()
+    # Set the problem up before anything is written: ``openmdao n2`` stops a script
+    # after final_setup, and must not leave a half-made run folder behind.
     prob = builder(budget, seed)
-    if resume:
-        prob.driver.options["resume"] = True
-        prob.driver.options["resume_file"] = str(source)
-    prob.driver.add_recorder(om.SqliteRecorder(str(folder / CASES_FILE)))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", om.OpenMDAOWarning)
         prob.setup()
         prob.final_setup()
+    source = prepare_run_folder(folder, meta, resume)
+    if resume:
+        prob.driver.options["resume"] = True
+        prob.driver.options["resume_file"] = str(source)
+    prob.driver.add_recorder(om.SqliteRecorder(str(folder / CASES_FILE)))
     baseline = evaluate_baseline(prob, folder)
     _progress(f"outer BO: {budget.n_initial} initial designs + up to {budget.max_iterations} "
               f"iterations (budget {budget.name}, seed {seed})")

@@ -24,6 +24,8 @@ SUBCOMMANDS: tuple[str, ...] = (
     "trajectory",
     "run",
     "fly",
+    "ablation",
+    "study",
 )
 
 
