@@ -98,6 +98,7 @@ import openmdao.api as om
 
 from daimyo_mdao.components.avl_model import (
     AVL_COEFFICIENTS,
+    FAULT_KINDS,
     FEATURE_NAMES,
     STATE_NAMES,
     Airfoil,
@@ -214,6 +215,16 @@ class AeroOptions:
         Air density [kg/m^3].
     timeout : float
         Seconds the AVL worker may take for one design.
+    fault_injection : str or None
+        Test-only hook for the fault-isolation tests (never set in normal
+        use; nothing reads the environment): comma-separated ``kind:n``
+        items, e.g. ``"hang:2,crash:4"``, meaning that the ``n``-th AVL call
+        (1-based) made by one :class:`AVLAeroComp` (its ``n``-th design; for
+        :func:`analyse_wing` its ``call_index``) fails *inside* the worker
+        process in the given way: ``hang`` (blocks until the ``timeout``
+        kills the worker), ``crash`` (``os.abort``), ``exit`` (``os._exit(0)``,
+        as a Fortran ``STOP``) or ``segfault``. See
+        :func:`~daimyo_mdao.components.avl_model.inject_fault`.
     """
 
     paneling: Paneling = field(default_factory=Paneling)
@@ -229,8 +240,11 @@ class AeroOptions:
     seed: int = 0
     rho: float = RHO
     timeout: float = 60.0
+    fault_injection: str | None = None
 
     def __post_init__(self):  # noqa: D105
+        if self.fault_injection is not None:
+            _parse_faults(self.fault_injection)
         if self.surrogate not in ("gpx", "krg"):
             raise BadInputError(f"unknown surrogate {self.surrogate!r}; choose gpx or krg")
         if self.trend not in ("linear", "constant"):
@@ -248,6 +262,28 @@ class AeroOptions:
     def n_train(self) -> int:
         """Training points of each surrogate."""
         return self.n_doe
+
+    def fault_for_call(self, call_index: int) -> str | None:
+        """Fault kind injected at the ``call_index``-th AVL call (None: none, the normal case)."""
+        if self.fault_injection is None:
+            return None
+        return _parse_faults(self.fault_injection).get(int(call_index))
+
+
+def _parse_faults(spec: str) -> dict[int, str]:
+    """Parse a ``fault_injection`` spec ``"kind:n[,kind:n...]"`` into ``{n: kind}``."""
+    faults: dict[int, str] = {}
+    if not isinstance(spec, str) or not spec.strip():
+        raise BadInputError(f"fault_injection must be a 'kind:n' string, got {spec!r}")
+    for item in spec.split(","):
+        kind, sep, num = item.strip().partition(":")
+        if not sep or kind not in FAULT_KINDS or not num.strip().isdigit() or int(num) < 1:
+            raise BadInputError(
+                f"fault_injection item {item.strip()!r} must be kind:n with kind one of "
+                f"{', '.join(FAULT_KINDS)} and n >= 1"
+            )
+        faults[int(num)] = kind
+    return faults
 
 
 # ------------------------------------------------------------------------ surrogates
@@ -572,6 +608,7 @@ def analyse_wing(
     options: AeroOptions = AeroOptions(),
     lever_arms: tuple[float, float] | None = None,
     worker: PersistentWorker | None = None,
+    call_index: int = 1,
 ) -> AeroResult:
     """Run the aero block on a wing (the geometry block's output).
 
@@ -585,6 +622,9 @@ def analyse_wing(
         ``(ldelta_x, ldelta_y)`` for the paper's approximations in ``details``.
     worker : PersistentWorker, optional
         AVL worker (default: :func:`default_worker` for ``options.timeout``).
+    call_index : int
+        Number of this call for ``options.fault_injection`` (test-only hook;
+        :class:`AVLAeroComp` counts its designs).
 
     Returns
     -------
@@ -608,7 +648,8 @@ def analyse_wing(
                if options.n_validation else np.zeros((0, len(STATE_NAMES))))
     req = AVLRequest(geometry=wing, paneling=options.paneling, airfoil=airfoil,
                      drag=options.drag, cl_grid=tuple(float(c) for c in options.cl_grid),
-                     states=states, validation_states=vstates)
+                     states=states, validation_states=vstates,
+                     fault=options.fault_for_call(call_index))
     worker = worker or default_worker(options.timeout)
     t1 = time.perf_counter()
     avl = call_avl(worker, analyse_avl, req, timeout=options.timeout)
@@ -727,7 +768,17 @@ class AVLAeroComp(om.ExplicitComponent):
     that AVL cannot analyse raises ``om.AnalysisError`` (never stale outputs).
     Derivatives are not provided: the block feeds the gradient-free outer BO
     and constant inputs of the inner problems.
+
+    Attributes
+    ----------
+    n_calls : int
+        Designs this component has analysed (the count that
+        ``AeroOptions.fault_injection`` refers to).
     """
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.n_calls = 0
 
     def initialize(self):
         """Declare options."""
@@ -771,8 +822,9 @@ class AVLAeroComp(om.ExplicitComponent):
             c=float(inputs["c"][0]), x_cog=float(inputs["x_cog"][0]),
             z_cog=float(inputs["z_cog"][0]),
         )
+        self.n_calls += 1
         res = analyse_wing(wing, opts, (float(inputs["ldelta_x"][0]),
-                                        float(inputs["ldelta_y"][0])))
+                                        float(inputs["ldelta_y"][0])), call_index=self.n_calls)
         for n, v in res.scalars().items():
             outputs[n] = v
         for n, arr in res.surrogates.to_arrays().items():

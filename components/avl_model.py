@@ -703,6 +703,9 @@ class AVLRequest:
         DoE states to evaluate (surrogate input space), may be empty.
     validation_states : ndarray, shape (m, 7)
         Extra states for validation, may be empty.
+    fault : str or None
+        Test-only: a fault of :data:`FAULT_KINDS` to simulate inside AVL for
+        this request (see :func:`inject_fault`); None in normal use.
     """
 
     geometry: WingGeometry
@@ -712,6 +715,44 @@ class AVLRequest:
     cl_grid: tuple[float, ...]
     states: np.ndarray
     validation_states: np.ndarray
+    fault: str | None = None
+
+
+#: Faults :func:`inject_fault` can simulate inside the worker (test-only hook).
+FAULT_KINDS: tuple[str, ...] = ("hang", "crash", "exit", "segfault")
+
+
+def inject_fault(kind: str | None) -> None:
+    """Simulate a native-code failure inside the AVL worker (test-only hook).
+
+    Called by :func:`analyse_avl` after the geometry is in AVL, i.e. where a
+    Fortran hang or stop would happen. It never runs unless a request asks for
+    it (:attr:`AVLRequest.fault`, set from ``AeroOptions.fault_injection`` by
+    the parent); nothing reads the environment.
+
+    Parameters
+    ----------
+    kind : {"hang", "crash", "exit", "segfault"} or None
+        ``hang``: block forever (as AVL does on a degenerate panel);
+        ``crash``: ``os.abort()`` (SIGABRT, as a failed native assertion);
+        ``exit``: ``os._exit(0)`` (what a Fortran ``STOP`` does: the process
+        ends with status 0 and no reply); ``segfault``: read address 0
+        (SIGSEGV). None: nothing.
+    """
+    if kind is None:
+        return
+    if kind == "hang":
+        while True:
+            time.sleep(3600.0)
+    if kind == "crash":
+        os.abort()
+    if kind == "exit":
+        os._exit(0)
+    if kind == "segfault":
+        import ctypes
+
+        ctypes.string_at(0)
+    raise ValueError(f"unknown fault kind {kind!r}; choose one of {', '.join(FAULT_KINDS)}")
 
 
 def _max_lift_to_drag(cl: np.ndarray, cd: np.ndarray) -> float:
@@ -746,6 +787,7 @@ def analyse_avl(request: AVLRequest) -> dict:
     t0 = time.perf_counter()
     wing = _wing(request.paneling, request.airfoil)
     wing.set_geometry(request.geometry, request.drag)
+    inject_fault(request.fault)
     t1 = time.perf_counter()
     pts = [wing.trim(c) for c in request.cl_grid]
     zero = next((p for c, p in zip(request.cl_grid, pts) if c == 0.0), None) or wing.trim(0.0)

@@ -293,7 +293,12 @@ def run(budget: str | Path | Budget = "quick", out: str | Path = DEFAULT_OUT, se
     int
         0 on success.
     """
-    from daimyo_mdao.runfolder import CASES_FILE, RESUME_SOURCE, prepare_run_folder
+    from daimyo_mdao.runfolder import (
+        CASES_FILE,
+        RESUME_SOURCE,
+        check_run_folder,
+        prepare_run_folder,
+    )
 
     budget = budget if isinstance(budget, Budget) else Budget.named(budget)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -301,14 +306,15 @@ def run(budget: str | Path | Budget = "quick", out: str | Path = DEFAULT_OUT, se
     missions = tuple(missions)
     m_max = baseline_mass() if mass_budget is None else float(mass_budget)
     folder = Path(out)
+    meta = {"problem": PROBLEM_NAME, "budget": budget.to_dict(), "seed": seed,
+            "mass_budget": m_max, "missions": list(missions)}
+    check_run_folder(folder, meta, resume)  # bad folders refused before the setup; no write
     t0 = time.perf_counter()
     prob = build_problem(budget, seed, mass_budget=m_max)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", om.OpenMDAOWarning)
         prob.setup()
         prob.final_setup()  # `openmdao n2` stops here, before anything is written
-    meta = {"problem": PROBLEM_NAME, "budget": budget.to_dict(), "seed": seed,
-            "mass_budget": m_max, "missions": list(missions)}
     source = prepare_run_folder(folder, meta, resume)
     if resume:
         prob.driver.options["resume"] = True

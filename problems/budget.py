@@ -96,6 +96,15 @@ class Budget:
         for k, lo in minimum.items():
             if getattr(self, k) < lo:
                 raise BadInputError(f"budget field {k} must be >= {lo}, got {getattr(self, k)}")
+        # about 100 times the paper's settings: beyond, a typo (extra zeros), not a budget
+        maximum = {
+            "n_initial": 20_000, "max_iterations": 20_000, "batch_size": 1024,
+            "n_samples": 10_000, "tuning_initial": 10_000, "tuning_iterations": 10_000,
+            "tuning_samples": 10_000, "aero_doe": 10_000, "trajectory_nodes": 100_001,
+        }
+        for k, hi in maximum.items():
+            if getattr(self, k) > hi:
+                raise BadInputError(f"budget field {k} must be <= {hi}, got {getattr(self, k)}")
         if not 0.0 <= self.stop_fraction < 1.0:
             raise BadInputError(f"budget field stop_fraction must lie in [0, 1), got "
                                 f"{self.stop_fraction}")

@@ -414,7 +414,7 @@ def run(
     int
         0 on success (failed cases are results, not errors).
     """
-    from daimyo_mdao.runfolder import CASES_FILE, prepare_run_folder
+    from daimyo_mdao.runfolder import CASES_FILE, check_run_folder, prepare_run_folder
 
     budget = budget if isinstance(budget, Budget) else Budget.named(budget)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -422,6 +422,10 @@ def run(
     rng = check_study(var, levels, var2, method, ranges)
     missions = tuple(missions)
     folder = Path(out) if out is not None else default_out(var, var2)
+    meta = {"problem": PROBLEM_NAME, "budget": budget.to_dict(), "seed": seed,
+            "variables": list(rng), "levels": int(levels), "method": method,
+            "ranges": {n: list(r) for n, r in rng.items()}, "missions": list(missions)}
+    check_run_folder(folder, meta, resume=False)  # refused before the setup; no write
     t0 = time.perf_counter()
     prob = build_problem(var, levels, budget, seed, var2=var2, method=method, ranges=rng,
                          missions=missions)
@@ -429,9 +433,6 @@ def run(
         warnings.simplefilter("ignore", om.OpenMDAOWarning)
         prob.setup()
         prob.final_setup()  # `openmdao n2` stops here, before anything is written
-    meta = {"problem": PROBLEM_NAME, "budget": budget.to_dict(), "seed": seed,
-            "variables": list(rng), "levels": int(levels), "method": method,
-            "ranges": {n: list(r) for n, r in rng.items()}, "missions": list(missions)}
     prepare_run_folder(folder, meta, resume=False)
     prob.driver.add_recorder(om.SqliteRecorder(str(folder / CASES_FILE)))
     progress("study", f"{method} sweep of {' x '.join(rng)}: {prob.driver.n_cases} cases "

@@ -42,7 +42,12 @@ from daimyo_mdao.components.design import (
 )
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.problems.budget import Budget
-from daimyo_mdao.runfolder import CASES_FILE, check_case_file, prepare_run_folder
+from daimyo_mdao.runfolder import (
+    CASES_FILE,
+    check_case_file,
+    check_run_folder,
+    prepare_run_folder,
+)
 
 BASELINE_FILE = "baseline.json"
 SUMMARY_FILE = "summary.json"
@@ -299,6 +304,7 @@ def run_daimyo(
         raise BadInputError(f"seed must be a non-negative integer, got {seed!r}")
     folder = Path(out)
     meta = {"problem": problem_name, "budget": budget.to_dict(), "seed": seed}
+    check_run_folder(folder, meta, resume)  # bad folders refused before the setup; no write
     if builder is None:
         from daimyo_mdao.problems.daimyo_tailsitter import build_problem as builder
         from daimyo_mdao.problems.reality_gap import run_gap_post

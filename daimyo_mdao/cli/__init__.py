@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 from daimyo_mdao import __version__
 from daimyo_mdao.errors import BadInputError
@@ -64,7 +65,11 @@ def main(argv: list[str] | None = None) -> int:
     int
         0 on success, 2 on bad input, 1 on a failed analysis.
     """
+    # OpenMDAO loads its report plugins at the first Problem; dymos' plugin touches the
+    # deprecated om.INF_BOUND, which would print a warning line on every command's stderr
+    # (after build_parser: importing OpenMDAO installs its own warning filters in front)
     parser = build_parser()
+    warnings.filterwarnings("ignore", message="The INF_BOUND sentinel")
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help(sys.stderr)

@@ -139,8 +139,8 @@ def run(args: argparse.Namespace) -> int:
         val = getattr(args, name)
         if val is not None and val < 0:
             raise BadInputError(f"--{name.replace('_', '-')} must be >= 0, got {val}")
-    out_dir = writable_dir(args.save) if args.save is not None else None
     plot_path = _check_plot_path(args.plot) if args.plot is not None else None
+    out_dir = writable_dir(args.save) if args.save is not None else None  # last: creates it
 
     import openmdao.api as om
 

@@ -198,8 +198,8 @@ def run(args: argparse.Namespace) -> int:
         design = load_design(args.design)
         coeffs = None
         source = f"design {args.design} (geometry and AVL aero blocks)"
-    out_dir = writable_dir(args.save) if args.save is not None else None
     plot_path = _check_plot_path(args.plot) if args.plot is not None else None
+    out_dir = writable_dir(args.save) if args.save is not None else None  # last: creates it
     names = MISSION_NAMES if args.mission == "all" else (args.mission,)
 
     if coeffs is None:

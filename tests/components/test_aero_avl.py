@@ -295,7 +295,7 @@ def test_injected_avl_hang_times_out_and_next_design_runs(baseline_wing):
     try:
         nan_chord = dataclasses.replace(baseline_wing, chord=np.array([0.6, np.nan, 0.15]))
         w.call(run_states_avl, baseline_wing, Paneling(), load_airfoil(), ProfileDrag(),
-               np.zeros((1, 7)))  # start the worker and its solver first
+               np.zeros((1, 7)), timeout=60.0)  # start the worker and its solver first
         t0 = time.monotonic()
         with pytest.raises(om.AnalysisError, match="did not answer within 2 s"):
             call_avl(w, unchecked_run_avl, nan_chord, Paneling(), load_airfoil(), timeout=2.0)
