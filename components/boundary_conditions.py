@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 import openmdao.api as om
 
+from daimyo_mdao import mpi
 from daimyo_mdao.components.flatness import (
     COEFF_NAMES,
     G,
@@ -412,7 +413,7 @@ def build_bc_problem(
     """
     mission = get_mission(mission)
     c = c or LFCoefficients.from_paper()
-    prob = om.Problem(reports=False)
+    prob = om.Problem(comm=mpi.self_comm(), reports=False)
     ivc = om.IndepVarComp()
     for f in mission.free:
         ivc.add_output(f.name, val=f.initial, units=f.units, desc=f.desc)

@@ -50,6 +50,7 @@ import numpy as np
 import openmdao.api as om
 from scipy.interpolate import BSpline
 
+from daimyo_mdao import mpi
 from daimyo_mdao.components.boundary_conditions import (
     BC_NUM_NODES,
     BoundaryConditions,
@@ -732,7 +733,7 @@ def build_ocp_problem(
         ``coeffs_free`` (interior coefficients, rows 2..10 of the full (13, 4) array).
     """
     n = num_nodes
-    prob = om.Problem(reports=False)
+    prob = om.Problem(comm=mpi.self_comm(), reports=False)
     model = prob.model
     ivc = om.IndepVarComp()
     ivc.add_output("coeffs_free", val=np.zeros((N_BASIS - 4, 4)),

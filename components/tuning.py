@@ -38,6 +38,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import openmdao.api as om
 
+from daimyo_mdao import mpi
 from daimyo_mdao.components.controller import GAIN_LOWER, GAIN_UPPER, ControllerSettings
 from daimyo_mdao.components.design import GAIN_NAMES
 from daimyo_mdao.components.emulator import (
@@ -200,7 +201,7 @@ def tuning_problem_factory(n_nodes: int, settings: TuningSettings = TuningSettin
     shapes = None if surrogate_shapes is None else dict(surrogate_shapes)
 
     def factory() -> om.Problem:
-        prob = om.Problem(reports=False)
+        prob = om.Problem(comm=mpi.self_comm(), reports=False)
         prob.model.add_subsystem("fcp", FlightEvaluationGroup(
             missions=missions, n_nodes=n_nodes, settings=settings, surrogate_shapes=shapes),
             promotes=["*"])
@@ -371,7 +372,7 @@ def tune_gains(references: Sequence[Any], lf_coefficients: Any, airframe: Any,
             raise BadInputError("aero='hf' needs the surrogates")
         shapes = {k: np.shape(v) for k, v in surrogates.to_arrays().items()}
     comp = tuning_subproblem(n_nodes, settings, missions, shapes, driver_factory)
-    outer = om.Problem(reports=False)
+    outer = om.Problem(comm=mpi.self_comm(), reports=False)
     outer.model.add_subsystem("tuning", comp, promotes=["*"])
     outer.setup()
     set_flight_inputs(outer, references, lf_coefficients, airframe, surrogates, delta_star)

@@ -28,6 +28,8 @@ from typing import Callable
 import numpy as np
 import openmdao.api as om
 
+from daimyo_mdao import mpi
+
 ProblemFactory = Callable[[], om.Problem]
 CheckFunction = Callable[[om.Problem], None]
 
@@ -89,7 +91,10 @@ class SubproblemComp(om.ExplicitComponent):
         # after the driver, so a passed-out output would not belong to the evaluated points
         # and a failure there would mask the driver's own failure report.
         prob.options["group_by_pre_opt_post"] = False
-        prob.setup()
+        # Under MPI the inner problem belongs to this component's processes (one, with the
+        # BO driver's default procs_per_model=1), not to COMM_WORLD.
+        prob.comm = self.comm
+        prob.setup(**mpi.setup_options())
         prob.final_setup()
         self._inner = prob
 

@@ -227,9 +227,14 @@ class PersistentWorker:
 
     def _start(self) -> None:
         code = f"from daimyo_mdao.workers import serve; serve(quiet={self.quiet!r})"
+        # Not an MPI process: under mpirun the child would inherit the launcher's
+        # variables, and optvl -> openmdao -> mpi4py would call MPI_Init in it and die.
+        env = {k: v for k, v in os.environ.items()
+               if not k.startswith(("OMPI_", "PMIX_", "PMI_", "ORTE_", "OPAL_", "HYDRA_"))}
+        env["OPENMDAO_USE_MPI"] = "0"
         proc = subprocess.Popen(
             [sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-            stderr=None, close_fds=True, bufsize=0,
+            stderr=None, close_fds=True, bufsize=0, env=env,
         )
         self._proc = proc
         self._resolved = set()

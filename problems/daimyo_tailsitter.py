@@ -42,6 +42,7 @@ from typing import Sequence
 import numpy as np
 import openmdao.api as om
 
+from daimyo_mdao import mpi
 from daimyo_mdao.components.aero_avl import AeroOptions, AVLAeroComp, surrogate_array_shapes
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES, GAIN_NAMES
 from daimyo_mdao.components.emulator import REFERENCE_KEYS, Disturbances, EmulatorComp
@@ -234,7 +235,7 @@ def build_problem(
         Not set up; the driver is a two-objective :class:`DaimyoBODriver`.
     """
     budget = Budget.quick() if budget is None else budget
-    prob = om.Problem(reports=False, name="daimyo_tailsitter")
+    prob = om.Problem(comm=mpi.default_comm(), reports=False, name="daimyo_tailsitter")
     add_design_blocks(prob.model, budget, seed, missions, disturbances, aero)
     add_design_variables(prob.model)
     for obj in OBJECTIVES:

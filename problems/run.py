@@ -34,6 +34,7 @@ from typing import Any, Callable
 import numpy as np
 import openmdao.api as om
 
+from daimyo_mdao import mpi
 from daimyo_mdao.components.design import (
     DESIGN_VARIABLE_NAMES,
     DESIGN_VARIABLES,
@@ -55,6 +56,8 @@ OBJECTIVE_NAMES = ("thrust_mean", "thrust_variance")
 
 
 def _progress(msg: str) -> None:
+    if not mpi.is_root():  # under MPI only rank 0 prints
+        return
     sys.stderr.write(f"[daimyo] {msg}\n")
     sys.stderr.flush()
 
@@ -244,8 +247,9 @@ def evaluate_baseline(prob: om.Problem, folder: Path) -> dict[str, Any]:
     from daimyo_mdao.problems.daimyo_tailsitter import gains_of, set_design
 
     path = folder / BASELINE_FILE
-    if path.exists():
-        return json.loads(path.read_text(encoding="utf-8"))
+    cached = mpi.on_root(_read_json, path)  # rank 0 decides, every rank gets the same
+    if cached is not None:
+        return cached
     design = preset_design("baseline")
     set_design(prob, design)
     t0 = time.perf_counter()
@@ -261,8 +265,13 @@ def evaluate_baseline(prob: om.Problem, folder: Path) -> dict[str, Any]:
     _progress(f"baseline: {'ok' if res['success'] else 'FAILED'} in {res['time_s']:.1f} s"
               + (f", mean {res['mean']:.4g} N s, variance {res['variance']:.4g}"
                  if res["success"] else f" ({res.get('error')})"))
-    _atomic_json(path, res)
+    if mpi.is_root():  # every rank evaluated the baseline (same model, same result)
+        _atomic_json(path, res)
     return res
+
+
+def _read_json(path: Path) -> Any:
+    return json.loads(path.read_text(encoding="utf-8")) if path.exists() else None
 
 
 def run_daimyo(
@@ -316,9 +325,9 @@ def run_daimyo(
     prob = builder(budget, seed)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", om.OpenMDAOWarning)
-        prob.setup()
+        prob.setup(**mpi.setup_options())
         prob.final_setup()
-    source = prepare_run_folder(folder, meta, resume)
+    source = mpi.on_root(prepare_run_folder, folder, meta, resume)  # once, result to all
     if resume:
         prob.driver.options["resume"] = True
         prob.driver.options["resume_file"] = str(source)
@@ -326,8 +335,17 @@ def run_daimyo(
     baseline = evaluate_baseline(prob, folder)
     _progress(f"outer BO: {budget.n_initial} initial designs + up to {budget.max_iterations} "
               f"iterations (budget {budget.name}, seed {seed})")
-    prob.run_driver()
+    prob.run_driver()  # every rank: the driver shares out the evaluations
     prob.cleanup()
+    if mpi.is_root():  # rank 0 recorded every case; it alone writes and prints
+        _finish_run(folder, prob, baseline, budget, seed, post, t0)
+    mpi.barrier()
+    return 0
+
+
+def _finish_run(folder: Path, prob: om.Problem, baseline: dict[str, Any], budget: Budget,
+                seed: int, post: Callable | None, t0: float) -> None:
+    """Write summary.json and the plots of a finished run (rank 0 only under MPI)."""
     summary = summarize(folder, wall_time_s=time.perf_counter() - t0)
     summary["baseline"] = baseline
     summary["stop_reason"] = getattr(prob.driver, "stop_reason", "")
@@ -340,7 +358,6 @@ def run_daimyo(
     _progress(f"done: {summary['n_evaluations']} evaluations ({summary['n_failed']} failed), "
               f"{len(summary['pareto'])} Pareto designs, {n_dom} dominate the baseline; "
               f"{summary['wall_time_s']:.0f} s; results in {folder}/")
-    return 0
 
 
 def report(folder: str | Path) -> list[Path]:

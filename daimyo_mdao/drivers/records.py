@@ -89,6 +89,7 @@ class Record:
     hyper: dict[str, Any] | None = None
     log_acq: float | None = None
     error: str = ""
+    q: int | None = None  # the run's batch size (fixed at its start, kept on resume)
     x_model: np.ndarray | None = None
     y_model: np.ndarray | None = None
     g_model: np.ndarray | None = None
@@ -107,6 +108,7 @@ class Record:
             "hyper": self.hyper,
             "log_acq": self.log_acq,
             "error": self.error,
+            "q": self.q,
         }
         return json.dumps({MSG_KEY: info})
 
@@ -129,4 +131,5 @@ class Record:
             hyper=info["hyper"],
             log_acq=None if info["log_acq"] is None else float(info["log_acq"]),
             error=str(info.get("error", "")),
+            q=None if info.get("q") is None else int(info["q"]),
         )
