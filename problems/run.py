@@ -23,8 +23,6 @@ plots
 from __future__ import annotations
 
 import json
-import math
-import os
 import sys
 import time
 import warnings
@@ -42,6 +40,7 @@ from daimyo_mdao.components.design import (
     preset_design,
 )
 from daimyo_mdao.errors import BadInputError
+from daimyo_mdao.jsonio import write_json
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.runfolder import (
     CASES_FILE,
@@ -63,26 +62,7 @@ def _progress(msg: str) -> None:
 
 
 def _atomic_json(path: Path, obj: Any) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(_plain(obj), indent=1), encoding="utf-8")
-    os.replace(tmp, path)
-
-
-def _plain(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
+    write_json(path, obj)
 
 
 def pareto_indices(points: np.ndarray) -> np.ndarray:

@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import json
-import math
-import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
+from daimyo_mdao.jsonio import to_jsonable, write_json  # noqa: F401  (re-exported)
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -21,31 +19,7 @@ def progress(tag: str, message: str) -> None:
     sys.stderr.flush()
 
 
-def plain(obj: Any) -> Any:
-    """Convert numpy values (recursively) to JSON types; non-finite floats become None."""
-    if isinstance(obj, dict):
-        return {str(k): plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return plain(obj.tolist())
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
-
-
-def write_json(path: str | Path, obj: Any) -> Path:
-    """Write ``obj`` as JSON atomically (a temporary file, then a rename)."""
-    path = Path(path)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(plain(obj), indent=1), encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+plain = to_jsonable
 
 
 def read_json(path: str | Path, default: Any = None) -> Any:

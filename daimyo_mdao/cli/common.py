@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any, Iterable
 
-import numpy as np
-
 from daimyo_mdao.errors import BadInputError
+from daimyo_mdao.jsonio import to_jsonable
 
 
 def add_design_option(parser: argparse.ArgumentParser) -> None:
@@ -25,24 +23,6 @@ def add_design_option(parser: argparse.ArgumentParser) -> None:
 def add_json_option(parser: argparse.ArgumentParser) -> None:
     """Add ``--json``: exactly one JSON object on stdout and nothing else there."""
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-
-
-def to_jsonable(obj: Any) -> Any:
-    """Convert numpy scalars and arrays (recursively) to plain JSON types."""
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        val = float(obj)
-        return val if math.isfinite(val) else None
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
 
 
 def print_json(obj: Any) -> None:
