@@ -26,14 +26,13 @@ from daimyo_mdao.cli.common import (
     progress,
     writable_dir,
 )
+from daimyo_mdao.cli.trajectory import CSV_COLUMNS as REFERENCE_CSV_COLUMNS
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.problems.figures import plot_flights
 
-#: Columns of the flown ``DIR/<mission>.csv`` (DESIGN.md "Trajectory files").
-CSV_COLUMNS = (
-    "sample", "t", "x", "y", "z", "psi", "phi", "theta", "vx", "vy", "vz",
-    "omega_x", "omega_y", "omega_z", "T1", "T2", "delta1", "delta2",
-)
+#: Columns of the flown ``DIR/<mission>.csv``: the trajectory files' plus ``sample`` first
+#: (DESIGN.md "Trajectory files").
+CSV_COLUMNS = ("sample", *REFERENCE_CSV_COLUMNS)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
