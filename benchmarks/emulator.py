@@ -33,7 +33,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from daimyo_mdao.components.controller import CascadedController  # noqa: E402
+from daimyo_mdao.components.controller import CascadedController, trim_kwargs  # noqa: E402
 from daimyo_mdao.components.design import preset_gains  # noqa: E402
 from daimyo_mdao.components.emulator import (  # noqa: E402
     Airframe,
@@ -55,9 +55,9 @@ def timed(fn):
     return out, time.process_time() - t0, time.perf_counter() - w0
 
 
-def measure(label, aero, airframe, coeffs, refs, n_samples, n_gains, n_baseline, trim=0.0):
+def measure(label, aero, airframe, coeffs, refs, n_samples, n_gains, n_baseline, trim=None):
     gains = np.repeat(GAINS[None], n_gains, axis=0) * np.linspace(0.8, 1.0, n_gains)[:, None]
-    ctrl = CascadedController(coeffs, elevon_trim=trim)
+    ctrl = CascadedController(coeffs, **(trim or {}))
     em = Emulator(aero, airframe, ctrl, Disturbances())
     em.fly(refs, gains[:1], 1)                                  # warm-up (imports, caches)
     res, cpu, wall = timed(lambda: em.fly(refs, gains, n_samples))
@@ -123,7 +123,7 @@ def main(argv=None):
         hf_refs = [solve_mission(m, hf_coeffs) for m in MISSIONS]
         measure("HF", KrigingAeroModel(aero.surrogates), Airframe.from_geometry(geo), hf_coeffs,
                 hf_refs, args.samples, args.gain_sets, args.baseline_flights,
-                trim=float(aero.delta_star))
+                trim=trim_kwargs(aero))
     print(f"(paper gains for reference: {preset_gains('baseline')})")
 
 

@@ -76,6 +76,12 @@ coefficients ``CX CY CZ Cl Cm Cn`` in the DESIGN.md body axes (AVL's with the
 y and z components negated), forces over ``q S``, roll and yaw over ``q S b``,
 pitch over ``q S c``.
 
+The states and coefficients are about the body (thrust-axis) frame: the wing
+is mounted at the incidence ``alpha_star - C_L_star / CL_alpha`` relative to
+the thrust axis (``AeroOptions.align_thrust``, see
+:func:`~daimyo_mdao.components.avl_model.analyse_avl`), and AVL runs the DoE
+states rotated into the wing's axes; its coefficients are rotated back.
+
 The DoE box (:class:`StateRanges`) covers the missions' states, including the
 tail-sitter transitions at high angle of attack. AVL is a linear
 potential-flow model there (no stall), exactly as in the paper; the
@@ -111,6 +117,7 @@ from daimyo_mdao.components.avl_model import (
     avl_to_body,
     load_airfoil,
     states_to_features,
+    wing_to_body_coefficients,
 )
 from daimyo_mdao.components.design import validate_design
 from daimyo_mdao.components.geometry import geometry_and_mass
@@ -124,7 +131,7 @@ RHO = 1.225
 #: Scalar results, in the order of the command line's JSON contract.
 SCALAR_OUTPUTS: tuple[str, ...] = (
     "CL_alpha", "C_D0", "k", "alpha_star", "delta_star", "C_L_star", "C_D_star",
-    "K_L", "K_D", "K_phi", "K_theta", "K_psi",
+    "K_L", "K_D", "K_phi", "K_theta", "K_psi", "incidence", "trim_slope",
 )
 
 SCALAR_META: dict[str, tuple[str | None, str]] = {
@@ -140,6 +147,10 @@ SCALAR_META: dict[str, tuple[str | None, str]] = {
     "K_phi": ("kg", "Phi-theory roll coefficient per (delta2 - delta1)"),
     "K_theta": ("kg", "Phi-theory pitch coefficient per (delta1 + delta2)"),
     "K_psi": ("kg", "Phi-theory yaw coefficient per (delta2 - delta1)"),
+    "incidence": ("rad", "Wing incidence relative to the thrust axis, "
+                         "alpha_star - C_L_star / CL_alpha (0 if not aligned)"),
+    "trim_slope": (None, "Trim-schedule slope d delta_trim / d alpha = -Cm_alpha / Cm_delta "
+                         "at the operating point"),
 }
 
 _DEG = math.pi / 180.0
@@ -215,6 +226,11 @@ class AeroOptions:
         Air density [kg/m^3].
     timeout : float
         Seconds the AVL worker may take for one design.
+    align_thrust : bool
+        Mount the wing at the incidence that puts the phi-theory zero-lift
+        direction on the thrust axis (default; see
+        :func:`~daimyo_mdao.components.avl_model.analyse_avl`): the surrogates
+        are then about the body (thrust-axis) frame. False: wing axes.
     fault_injection : str or None
         Test-only hook for the fault-isolation tests (never set in normal
         use; nothing reads the environment): comma-separated ``kind:n``
@@ -240,6 +256,7 @@ class AeroOptions:
     seed: int = 0
     rho: float = RHO
     timeout: float = 60.0
+    align_thrust: bool = True
     fault_injection: str | None = None
 
     def __post_init__(self):  # noqa: D105
@@ -513,9 +530,17 @@ class AeroResult:
     Attributes
     ----------
     CL_alpha, C_D0, k, alpha_star, delta_star, C_L_star, C_D_star : float
-        Lift slope, trimmed polar fit and operating point.
+        Lift slope, trimmed polar fit and operating point (``alpha_star``
+        about the wing's reference line, as AVL trims it).
     K_L, K_D, K_phi, K_theta, K_psi : float
         Phi-theory coefficients (see the module docstring).
+    incidence : float
+        Wing incidence relative to the thrust axis [rad]; the surrogates are
+        about the thrust-axis body frame, where the operating point lies at
+        ``alpha_star - incidence``.
+    trim_slope : float
+        ``d delta_trim / d alpha`` of the trimmed wing at the operating point,
+        ``-Cm_alpha / Cm_delta`` (the controller's trim schedule).
     surrogates : AeroSurrogates
         The HF force-coefficient surrogates.
     doe : dict
@@ -540,6 +565,8 @@ class AeroResult:
     K_phi: float
     K_theta: float
     K_psi: float
+    incidence: float
+    trim_slope: float
     surrogates: AeroSurrogates
     doe: dict = field(repr=False)
     polar: dict = field(repr=False)
@@ -649,15 +676,19 @@ def analyse_wing(
     req = AVLRequest(geometry=wing, paneling=options.paneling, airfoil=airfoil,
                      drag=options.drag, cl_grid=tuple(float(c) for c in options.cl_grid),
                      states=states, validation_states=vstates,
-                     fault=options.fault_for_call(call_index))
+                     fault=options.fault_for_call(call_index),
+                     align_thrust=options.align_thrust)
     worker = worker or default_worker(options.timeout)
     t1 = time.perf_counter()
     avl = call_avl(worker, analyse_avl, req, timeout=options.timeout)
     t2 = time.perf_counter()
+    inc = avl["incidence"]
     doe = {"states": states, "features": states_to_features(states),
-           "coefficients": avl_to_body(avl["doe"]), "validation_states": vstates,
+           "coefficients": wing_to_body_coefficients(avl_to_body(avl["doe"]), inc),
+           "validation_states": vstates,
            "validation_features": states_to_features(vstates),
-           "validation_coefficients": avl_to_body(avl["validation"])}
+           "validation_coefficients": wing_to_body_coefficients(
+               avl_to_body(avl["validation"]), inc)}
     surr = train_surrogates(doe["features"], doe["coefficients"], options,
                             (wing.S, wing.b, wing.c))
     t3 = time.perf_counter()
@@ -721,7 +752,8 @@ def _assemble(wing: WingGeometry, options: AeroOptions, avl: dict, surr: AeroSur
         CL_alpha=float(cl_alpha), C_D0=float(cd0), k=float(kfit),
         alpha_star=float(op["alpha"]), delta_star=float(op["sym"]), C_L_star=float(op["CL"]),
         C_D_star=float(op["CD"]), K_L=float(k_l), K_D=float(k_d), K_phi=float(k_phi),
-        K_theta=float(k_theta), K_psi=float(k_psi), surrogates=surr, doe=doe,
+        K_theta=float(k_theta), K_psi=float(k_psi), incidence=float(avl["incidence"]),
+        trim_slope=float(-op["Cm_alpha"] / ctl["dCm/dsym"]), surrogates=surr, doe=doe,
         polar={"cl": cl, "cd": cd, "cdi": pol["cdi"], "alpha": pol["alpha"],
                "delta": pol["sym"]},
         details=details,

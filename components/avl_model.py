@@ -439,6 +439,79 @@ def avl_to_body(coeffs: np.ndarray) -> np.ndarray:
     return np.asarray(coeffs) * np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
 
 
+def incidence_matrix(incidence: float) -> np.ndarray:
+    """Rotation ``M`` from the body (thrust-axis) frame to the wing (AVL geometry) frame.
+
+    DESIGN.md axes (x thrust, y left, z up). The wing is mounted at the
+    incidence ``i`` (nose up) relative to the thrust axis, so a velocity along
+    the thrust axis meets the wing at ``alpha_wing = i``: ``v_wing = M v_body``
+    with ``alpha_wing = alpha_body + i``; forces and moments go back with
+    ``M.T``.
+    """
+    ci, si = math.cos(incidence), math.sin(incidence)
+    return np.array([[ci, 0.0, si], [0.0, 1.0, 0.0], [-si, 0.0, ci]])
+
+
+def body_to_wing_states(states: np.ndarray, incidence: float) -> np.ndarray:
+    """States of the surrogate input space about the body axes, seen by the wing.
+
+    Parameters
+    ----------
+    states : ndarray, shape (n, 7)
+        ``alpha beta delta1 delta2 p_hat q_hat r_hat`` (:data:`STATE_NAMES`)
+        about the body (thrust-axis) frame.
+    incidence : float
+        Wing incidence relative to the thrust axis [rad] (:func:`incidence_matrix`).
+
+    Returns
+    -------
+    ndarray, shape (n, 7)
+        The same flight states about the wing's (AVL geometry) axes:
+        ``alpha`` and ``beta`` of the rotated air velocity, the roll and yaw
+        rates rotated (both are made nondimensional with ``b / 2V``), pitch
+        rate and deflections unchanged. ``incidence = 0`` returns a copy.
+    """
+    s = np.array(np.atleast_2d(np.asarray(states, float)))
+    if incidence == 0.0:
+        return s
+    m = incidence_matrix(incidence)
+    v = states_to_features(s)[:, :3] @ m.T
+    out = s.copy()
+    out[:, 0] = np.arctan2(-v[:, 2], v[:, 0])
+    out[:, 1] = np.arcsin(np.clip(-v[:, 1], -1.0, 1.0))
+    rates = np.column_stack([s[:, 4], np.zeros(len(s)), s[:, 6]]) @ m.T
+    out[:, 4], out[:, 6] = rates[:, 0], rates[:, 2]
+    return out
+
+
+def wing_to_body_coefficients(coeffs: np.ndarray, incidence: float) -> np.ndarray:
+    """Rotate DESIGN.md-axis coefficients about the wing axes into the body axes.
+
+    Parameters
+    ----------
+    coeffs : ndarray, shape (..., 6)
+        ``CX CY CZ Cl Cm Cn`` about the wing (AVL geometry) axes, already in
+        the DESIGN.md orientation (:func:`avl_to_body`).
+    incidence : float
+        Wing incidence [rad].
+
+    Returns
+    -------
+    ndarray, shape (..., 6)
+        The same force and moment (about the same point, the cog) in body
+        axes. Roll and yaw share the reference length ``b`` and mix; pitch
+        is unchanged.
+    """
+    c = np.array(coeffs, dtype=float)
+    if incidence == 0.0:
+        return c
+    mt = incidence_matrix(incidence).T
+    out = c.copy()
+    out[..., 0:3] = c[..., 0:3] @ mt.T
+    out[..., 3:6] = c[..., 3:6] @ mt.T
+    return out
+
+
 # ----------------------------------------------------------------------------- solver
 @dataclass
 class OperatingPoint:
@@ -706,6 +779,11 @@ class AVLRequest:
     fault : str or None
         Test-only: a fault of :data:`FAULT_KINDS` to simulate inside AVL for
         this request (see :func:`inject_fault`); None in normal use.
+    align_thrust : bool
+        Mount the wing at the incidence that aligns the thrust axis with the
+        phi-theory zero-lift direction (see :func:`analyse_avl`); the states
+        are then about the body (thrust-axis) frame and are rotated into the
+        wing's axes before AVL runs them. False: body and wing axes coincide.
     """
 
     geometry: WingGeometry
@@ -716,6 +794,7 @@ class AVLRequest:
     states: np.ndarray
     validation_states: np.ndarray
     fault: str | None = None
+    align_thrust: bool = True
 
 
 #: Faults :func:`inject_fault` can simulate inside the worker (test-only hook).
@@ -781,8 +860,23 @@ def analyse_avl(request: AVLRequest) -> dict:
     dict
         ``polar`` (cl, cd, alpha, sym arrays), ``op`` (the trimmed operating
         point at maximum C_L/C_D as a dict), ``zero_lift`` (the trimmed point
-        at C_L = 0), ``doe`` and ``validation`` outputs
-        (n, 6), ``timings`` (s) and ``n_vortices``.
+        at C_L = 0), ``incidence`` [rad], ``doe`` and ``validation`` outputs
+        (n, 6, AVL axes about the wing), ``timings`` (s) and ``n_vortices``.
+
+    Notes
+    -----
+    **Thrust-line incidence.** The phi-theory lift ``-K_L v_z |v|`` with
+    ``K_L = 1/2 rho S CL_alpha`` vanishes when the air flows along the body x
+    (thrust) axis and equals AVL's lift at the operating point only if the
+    thrust axis lies at ``alpha_star - C_L_star / CL_alpha`` below the wing's
+    reference line. The design's propellers are mounted that way (the wing's
+    incidence relative to the thrust line is ``i = alpha_star - C_L_star /
+    CL_alpha``, a few degrees for twisted or reflexed planforms), as a
+    tail-sitter's motor mounts are set to the wing's cruise attitude: the
+    DoE's body-frame states are rotated by ``i`` before AVL sees them, so the
+    HF surrogates and the phi-theory model describe the same airframe in the
+    same axes. Without it a design whose trimmed wing lifts at zero body
+    angle of attack flies 10 to 30 N away from its low-fidelity reference.
     """
     t0 = time.perf_counter()
     wing = _wing(request.paneling, request.airfoil)
@@ -795,11 +889,13 @@ def analyse_avl(request: AVLRequest) -> dict:
     cd = np.array([p.CD for p in pts])
     cl_star = _max_lift_to_drag(cl, cd)
     op = wing.trim(cl_star)
+    incidence = (op.alpha - op.CL / zero.CL_alpha) if request.align_thrust else 0.0
     t2 = time.perf_counter()
-    doe = wing.run_states(request.states) if len(request.states) else np.zeros((0, 6))
+    doe = (wing.run_states(body_to_wing_states(request.states, incidence))
+           if len(request.states) else np.zeros((0, 6)))
     t3 = time.perf_counter()
-    val = (wing.run_states(request.validation_states) if len(request.validation_states)
-           else np.zeros((0, 6)))
+    val = (wing.run_states(body_to_wing_states(request.validation_states, incidence))
+           if len(request.validation_states) else np.zeros((0, 6)))
     t4 = time.perf_counter()
     n_vor = int(wing._solver.avl.CASE_I.NVOR)
     return {
@@ -808,6 +904,7 @@ def analyse_avl(request: AVLRequest) -> dict:
                   "cdi": np.array([p.CDi for p in pts])},
         "op": op.__dict__,
         "zero_lift": zero.__dict__,
+        "incidence": float(incidence),
         "doe": doe,
         "validation": val,
         "n_vortices": n_vor,

@@ -53,6 +53,17 @@ Readings of the paper (documented choices)
   (``elevon_trim``); without it the untrimmed nose-up moment pitches the HF
   vehicle up by several degrees before the attitude integrator catches up, and
   the excess lift (about 8 N per degree at cruise) sends it off the reference.
+* **Trim schedule**: away from the operating point the AVL wing's pitching
+  moment changes with the angle of attack (``Cm_alpha``: the static margin),
+  which the phi-theory model does not have either. Like an autopilot's
+  airspeed/alpha trim schedule, the trim follows the measured (air-data)
+  body angle of attack: ``delta_trim = delta_star + trim_slope (alpha -
+  trim_alpha)`` with ``trim_slope = -Cm_alpha / Cm_delta`` of the aero block,
+  faded out below 5 m/s airspeed (where the angle of attack is ill-defined and
+  the moments vanish) and limited to the elevon range. For a design with a
+  20 % static margin the moment of a 3 degree excursion needs about 3 degrees
+  of elevon; left to the attitude integrator it pitches the vehicle away
+  before the integrator catches up. ``trim_slope = 0`` gives the constant trim.
 * The controller knows none of the disturbances except through its sensors:
   position, attitude, ground velocity and rates, and the air velocity of an
   air-data system (``use_air_data``), all noisy; its model is the design's
@@ -62,7 +73,7 @@ Readings of the paper (documented choices)
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -116,6 +127,36 @@ def gains_array(gains: Any) -> np.ndarray:
     if arr.shape[-1] != 6 or arr.ndim > 2:
         raise BadInputError(f"gains must have 6 entries per set, got shape {arr.shape}")
     return arr
+
+
+#: Aero-block scalars that set the controller's elevon trim schedule (:func:`trim_kwargs`).
+TRIM_INPUTS: tuple[str, ...] = ("delta_star", "alpha_star", "incidence", "trim_slope")
+
+
+def trim_kwargs(values: Any) -> dict[str, float]:
+    """Trim arguments of :class:`CascadedController` from the aero block's results.
+
+    Parameters
+    ----------
+    values : AeroResult or mapping
+        Anything with :data:`TRIM_INPUTS` as attributes or keys (an
+        ``AeroResult``, a dict of scalars, OpenMDAO inputs).
+
+    Returns
+    -------
+    dict
+        ``elevon_trim`` (``delta_star``), ``trim_alpha`` (``alpha_star -
+        incidence``, the operating point's body-frame angle of attack) and
+        ``trim_slope``.
+    """
+    def get(name: str) -> float:
+        v = values[name] if isinstance(values, Mapping) or hasattr(values, "keys") \
+            else getattr(values, name)
+        return float(np.asarray(v, dtype=float).ravel()[0])
+
+    return {"elevon_trim": get("delta_star"),
+            "trim_alpha": get("alpha_star") - get("incidence"),
+            "trim_slope": get("trim_slope")}
 
 
 @dataclass(frozen=True)
@@ -176,16 +217,67 @@ class CascadedController:
         deviations from the trim: the commanded surfaces are
         ``delta_LF + elevon_trim`` (saturated), as an autopilot's trim offset.
         0 (default) flies the low-fidelity deflections as they are.
+    trim_alpha : float
+        Body-frame angle of attack of that operating point [rad]
+        (``alpha_star - incidence`` of the aero block).
+    trim_slope : float
+        ``d delta_trim / d alpha`` of the trim schedule (``trim_slope`` of the
+        aero block); 0 (default): constant trim ``elevon_trim``.
     """
 
+    #: Airspeeds [m/s] between which the trim schedule fades in.
+    TRIM_FADE_SPEEDS: tuple[float, float] = (2.0, 5.0)
+
     def __init__(self, model: LFCoefficients, dt: float = 0.01,
-                 settings: ControllerSettings | None = None, elevon_trim: float = 0.0):
+                 settings: ControllerSettings | None = None, elevon_trim: float = 0.0,
+                 trim_alpha: float = 0.0, trim_slope: float = 0.0):
         self.model = model
         self.dt = float(dt)
         self.settings = ControllerSettings() if settings is None else settings
         self.elevon_trim = float(elevon_trim)
-        self._trim = np.array([0.0, 0.0, self.elevon_trim, self.elevon_trim])[:, None]
+        self.trim_alpha = float(trim_alpha)
+        self.trim_slope = float(trim_slope)
+        for name, v in (("elevon_trim", self.elevon_trim), ("trim_alpha", self.trim_alpha),
+                        ("trim_slope", self.trim_slope)):
+            if not np.isfinite(v):
+                raise BadInputError(f"controller {name} must be finite, got {v}")
         self._inertia = np.array([model.I_xx, model.I_yy, model.I_zz])[:, None]
+
+    def trim_deflection(self, R: np.ndarray, v_air: np.ndarray) -> np.ndarray:
+        """Symmetric elevon trim ``(n,)`` of the trim schedule at attitude ``R`` and air velocity.
+
+        Parameters
+        ----------
+        R : ndarray
+            ``(3, 3, n)`` body-to-global rotations.
+        v_air : ndarray
+            ``(3, n)`` global air-relative velocity [m/s].
+
+        Returns
+        -------
+        ndarray
+            ``delta_star + w trim_slope (alpha - trim_alpha)`` limited to the
+            elevon range, ``w`` the low-speed fade (see module notes).
+        """
+        n = v_air.shape[1]
+        base = np.full(n, self.elevon_trim)
+        if self.trim_slope != 0.0:
+            vx = R[0, 0] * v_air[0] + R[1, 0] * v_air[1] + R[2, 0] * v_air[2]
+            vz = R[0, 2] * v_air[0] + R[1, 2] * v_air[1] + R[2, 2] * v_air[2]
+            speed = np.sqrt(np.sum(v_air * v_air, axis=0))
+            lo, hi = self.TRIM_FADE_SPEEDS
+            w = np.clip((speed - lo) / (hi - lo), 0.0, 1.0)
+            alpha = np.arctan2(-vz, vx)
+            dev = alpha - self.trim_alpha
+            dev = dev - 2.0 * np.pi * np.round(dev / (2.0 * np.pi))
+            base = base + w * self.trim_slope * dev
+        return np.clip(base, U_LOWER[2], U_UPPER[2])
+
+    @staticmethod
+    def _trim_rows(trim: np.ndarray) -> np.ndarray:
+        """``(4, n)`` input offset of a symmetric trim ``(n,)``."""
+        z = np.zeros_like(trim)
+        return np.array([z, z, trim, trim])
 
     # -------------------------------------------------------------------------------
     def reset(self, gains: np.ndarray, ref: ReferenceSample) -> dict[str, np.ndarray]:
@@ -204,15 +296,20 @@ class CascadedController:
             ``gamma_p (3, n)``, ``gamma_q (3, n)``, ``phi (n,)``, ``theta (n,)``
             (last commanded attitude, for the branch), ``u_applied (4, n)``
             (input at the current sample; the emulator starts its hold from
-            it), ``sat_thrust``, ``sat_elevon``, ``acc_limited`` (n,).
+            it), ``trim`` (n,) (the elevon trim in it), ``sat_thrust``,
+            ``sat_elevon``, ``acc_limited`` (n,).
         """
         n = gains.shape[1]
+        R0 = euler_to_rotation(ref.q[0], ref.q[1], ref.q[2])
+        trim = self.trim_deflection(R0, ref.v) * np.ones(n)
         return {
             "gamma_p": np.zeros((3, n)),
             "gamma_q": np.zeros((3, n)),
             "phi": ref.q[1].copy(),
             "theta": ref.q[2].copy(),
-            "u_applied": np.clip(ref.u + self._trim, U_LOWER[:, None], U_UPPER[:, None]),
+            "u_applied": np.clip(ref.u + self._trim_rows(trim), U_LOWER[:, None],
+                                 U_UPPER[:, None]),
+            "trim": trim,
             "sat_thrust": np.zeros(n),
             "sat_elevon": np.zeros(n),
             "acc_limited": np.zeros(n),
@@ -322,7 +419,7 @@ class CascadedController:
         dt = self.dt
         kq_p, kq_d, kq_i, kp_p, kp_d, kp_i = gains
         if st.delay_compensation:
-            x = self._predict(meas, state["u_applied"] - self._trim)
+            x = self._predict(meas, state["u_applied"] - self._trim_rows(state["trim"]))
             r = ref_next
         else:
             x, r = meas, ref
@@ -387,12 +484,14 @@ class CascadedController:
         # ---- allocation (Eq. invDyn) and saturation ----
         v_loc = np.array([R[0, i] * va[0] + R[1, i] * va[1] + R[2, i] * va[2] for i in range(3)])
         v_loc[0] = np.maximum(v_loc[0], st.min_forward_speed)
-        u = inputs_from_torque(tau_c.T, thrust, v_loc.T, c).T + self._trim
+        trim = self.trim_deflection(R, va)
+        u = inputs_from_torque(tau_c.T, thrust, v_loc.T, c).T + self._trim_rows(trim)
         u = np.nan_to_num(u, nan=0.0, posinf=1e6, neginf=-1e6)
         sat = np.clip(u, U_LOWER[:, None], U_UPPER[:, None])
         state["sat_thrust"][...] = np.any(sat[0:2] != u[0:2], axis=0)
         state["sat_elevon"][...] = np.any(sat[2:4] != u[2:4], axis=0)
         state["acc_limited"][...] = limited
         state["u_applied"][...] = sat
+        state["trim"][...] = trim
         return sat
 

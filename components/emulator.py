@@ -881,7 +881,8 @@ class EmulatorComp(om.ExplicitComponent):
     Inputs: ``gains`` (6,); per mission ``ref_<mission>_<key>`` for the keys of
     :data:`REFERENCE_KEYS` (the arrays of ``flat_ocp.ReferenceTrajectory.to_arrays``
     on ``n_nodes`` nodes); the controller's model ``lf_coefficients`` (10,) in
-    ``flatness.COEFF_NAMES`` order and its elevon trim ``delta_star`` (the aero
+    ``flatness.COEFF_NAMES`` order and its elevon trim schedule ``delta_star``,
+    ``alpha_star``, ``incidence``, ``trim_slope`` (the aero
     block's trimmed deflection; used with ``aero="hf"``, see
     ``controller.CascadedController``); the flown vehicle's ``mass``, ``inertia``
     (3, 3) and ``lT_y``; with ``aero="hf"`` the surrogate arrays ``surr_<name>`` of
@@ -946,6 +947,12 @@ class EmulatorComp(om.ExplicitComponent):
         self.add_input("lT_y", val=0.3, units="m", desc="Propeller lateral lever arm")
         self.add_input("delta_star", val=0.0, units="rad",
                        desc="Trim elevon of the design's operating point (controller trim)")
+        self.add_input("alpha_star", val=0.0, units="rad",
+                       desc="Wing angle of attack of that operating point (trim schedule)")
+        self.add_input("incidence", val=0.0, units="rad",
+                       desc="Wing incidence relative to the thrust axis (trim schedule)")
+        self.add_input("trim_slope", val=0.0,
+                       desc="d delta_trim / d alpha of the trim schedule (0: constant trim)")
         if self.options["aero"] == "hf":
             shapes = self.options["surrogate_shapes"]
             if not shapes:
@@ -981,7 +988,7 @@ class EmulatorComp(om.ExplicitComponent):
 
     def emulator(self, inputs) -> Emulator:
         """Build the emulator for the current inputs (aero model, airframe, controller)."""
-        from daimyo_mdao.components.controller import CascadedController
+        from daimyo_mdao.components.controller import CascadedController, trim_kwargs
         from daimyo_mdao.components.flatness import LFCoefficients
 
         try:
@@ -1000,9 +1007,9 @@ class EmulatorComp(om.ExplicitComponent):
         else:
             aero = LFAeroModel(c)
         settings = self.options["settings"]
-        trim = float(inputs["delta_star"][0]) if self.options["aero"] == "hf" else 0.0
+        trim = trim_kwargs(inputs) if self.options["aero"] == "hf" else {}
         ctrl = CascadedController(c, dt=settings.dt, settings=self.options["controller_settings"],
-                                  elevon_trim=trim)
+                                  **trim)
         return Emulator(aero, airframe, ctrl, self.options["disturbances"], settings,
                         self.options["bounds"])
 

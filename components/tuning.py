@@ -39,7 +39,12 @@ import numpy as np
 import openmdao.api as om
 
 from daimyo_mdao import mpi
-from daimyo_mdao.components.controller import GAIN_LOWER, GAIN_UPPER, ControllerSettings
+from daimyo_mdao.components.controller import (
+    GAIN_LOWER,
+    GAIN_UPPER,
+    TRIM_INPUTS,
+    ControllerSettings,
+)
 from daimyo_mdao.components.design import GAIN_NAMES
 from daimyo_mdao.components.emulator import (
     REFERENCE_KEYS,
@@ -229,7 +234,7 @@ def default_driver(settings: TuningSettings) -> om.Driver:
 def passed_inputs(missions: Sequence[str], surrogate_shapes: Mapping | None) -> dict[str, str]:
     """Names of the inputs a tuning subproblem takes (outer name = inner name)."""
     names = [f"ref_{m}_{k}" for m in missions for k in REFERENCE_KEYS]
-    names += ["lf_coefficients", "mass", "inertia", "lT_y", "delta_star"]
+    names += ["lf_coefficients", "mass", "inertia", "lT_y", *TRIM_INPUTS]
     names += [f"surr_{k}" for k in (surrogate_shapes or {})]
     return {n: n for n in names}
 
@@ -298,7 +303,7 @@ class TuningResult:
 
 def set_flight_inputs(prob: om.Problem, references: Sequence[Any], lf_coefficients: Any,
                       airframe: Any, surrogates: Any | None = None,
-                      delta_star: float = 0.0) -> None:
+                      trim: Any | None = None) -> None:
     """Set the inputs of a problem built from :func:`tuning_problem_factory`.
 
     Parameters
@@ -313,8 +318,9 @@ def set_flight_inputs(prob: om.Problem, references: Sequence[Any], lf_coefficien
         Flown vehicle.
     surrogates : AeroSurrogates, optional
         With ``aero="hf"``.
-    delta_star : float
-        The design's trim elevon [rad] (aero block), the controller's trim.
+    trim : AeroResult or mapping, optional
+        The aero block's :data:`~daimyo_mdao.components.controller.TRIM_INPUTS`
+        (the controller's trim schedule); None: no trim.
     """
     for ref in references:
         arrays = ref.to_arrays()
@@ -324,7 +330,14 @@ def set_flight_inputs(prob: om.Problem, references: Sequence[Any], lf_coefficien
     prob.set_val("mass", airframe.m)
     prob.set_val("inertia", airframe.inertia)
     prob.set_val("lT_y", airframe.lT_y)
-    prob.set_val("delta_star", float(delta_star))
+    for name in TRIM_INPUTS:
+        if trim is None:
+            val = 0.0
+        elif isinstance(trim, Mapping):
+            val = trim[name]
+        else:
+            val = getattr(trim, name)
+        prob.set_val(name, float(val))
     if surrogates is not None:
         for key, val in surrogates.to_arrays().items():
             prob.set_val(f"surr_{key}", val)
@@ -333,7 +346,7 @@ def set_flight_inputs(prob: om.Problem, references: Sequence[Any], lf_coefficien
 def tune_gains(references: Sequence[Any], lf_coefficients: Any, airframe: Any,
                surrogates: Any | None = None, settings: TuningSettings = TuningSettings(),
                driver_factory: Callable[[], om.Driver] | None = None,
-               delta_star: float = 0.0) -> TuningResult:
+               trim: Any | None = None) -> TuningResult:
     """Tune the six gains for one design (the FCP) and report the tuned closed loop.
 
     Parameters
@@ -350,8 +363,8 @@ def tune_gains(references: Sequence[Any], lf_coefficients: Any, airframe: Any,
         See there.
     driver_factory : callable, optional
         Inner driver (default: single-objective BO).
-    delta_star : float
-        The design's trim elevon [rad] (aero block), the controller's trim.
+    trim : AeroResult or mapping, optional
+        The aero block's trim schedule (see :func:`set_flight_inputs`).
 
     Returns
     -------
@@ -375,7 +388,7 @@ def tune_gains(references: Sequence[Any], lf_coefficients: Any, airframe: Any,
     outer = om.Problem(comm=mpi.self_comm(), reports=False)
     outer.model.add_subsystem("tuning", comp, promotes=["*"])
     outer.setup()
-    set_flight_inputs(outer, references, lf_coefficients, airframe, surrogates, delta_star)
+    set_flight_inputs(outer, references, lf_coefficients, airframe, surrogates, trim)
     outer.run_model()
     inner = comp.inner_problem
     gains = np.asarray(outer.get_val("gains"))

@@ -44,6 +44,7 @@ import openmdao.api as om
 
 from daimyo_mdao import mpi
 from daimyo_mdao.components.aero_avl import AeroOptions, AVLAeroComp, surrogate_array_shapes
+from daimyo_mdao.components.controller import TRIM_INPUTS
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES, GAIN_NAMES
 from daimyo_mdao.components.emulator import REFERENCE_KEYS, Disturbances, EmulatorComp
 from daimyo_mdao.components.flat_ocp import MissionBCGroup, MissionOCPGroup
@@ -178,7 +179,8 @@ def add_design_blocks(
         model.connect("geometry.m", f"{target}.mass")
         model.connect("geometry.inertia", f"{target}.inertia")
         model.connect("geometry.lT_y", f"{target}.lT_y")
-        model.connect("aero.delta_star", f"{target}.delta_star")
+        for name in TRIM_INPUTS:
+            model.connect(f"aero.{name}", f"{target}.{name}")
         for key in shapes or {}:
             model.connect(f"aero.surr_{key}", f"{target}.surr_{key}")
         for m in missions:

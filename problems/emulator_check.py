@@ -164,8 +164,8 @@ def emulator(models: DesignModels, aero: str = "hf", disturbances: Any = None) -
     models : DesignModels
         The design's blocks.
     aero : {"hf", "lf"}
-        ``"hf"``: the AVL surrogates (the reality emulator, controller trimmed
-        at ``delta_star``); ``"lf"``: the phi-theory model (no trim).
+        ``"hf"``: the AVL surrogates (the reality emulator, controller on the
+        aero block's trim schedule); ``"lf"``: the phi-theory model (no trim).
     disturbances : Disturbances, optional
         Stochasticity (default: the documented defaults).
 
@@ -173,7 +173,7 @@ def emulator(models: DesignModels, aero: str = "hf", disturbances: Any = None) -
     -------
     Emulator
     """
-    from daimyo_mdao.components.controller import CascadedController
+    from daimyo_mdao.components.controller import CascadedController, trim_kwargs
     from daimyo_mdao.components.emulator import (
         CrashBounds,
         Disturbances,
@@ -185,12 +185,12 @@ def emulator(models: DesignModels, aero: str = "hf", disturbances: Any = None) -
 
     settings = EmulatorSettings()
     if aero == "hf":
-        plant, trim = KrigingAeroModel(models.aero.surrogates), float(models.aero.delta_star)
+        plant, trim = KrigingAeroModel(models.aero.surrogates), trim_kwargs(models.aero)
     elif aero == "lf":
-        plant, trim = LFAeroModel(models.coefficients), 0.0
+        plant, trim = LFAeroModel(models.coefficients), {}
     else:
         raise BadInputError(f"aero must be 'hf' or 'lf', got {aero!r}")
-    ctrl = CascadedController(models.coefficients, dt=settings.dt, elevon_trim=trim)
+    ctrl = CascadedController(models.coefficients, dt=settings.dt, **trim)
     dist = Disturbances() if disturbances is None else disturbances
     return Emulator(plant, models.airframe, ctrl, dist, settings, CrashBounds())
 
@@ -306,8 +306,8 @@ def tune_in_emulator(models: DesignModels, budget: Budget, seed: int = 0, aero: 
     outer = om.Problem(reports=False)
     outer.model.add_subsystem("tuning", comp, promotes=["*"])
     outer.setup()
-    trim = float(models.aero.delta_star) if aero == "hf" else 0.0
-    set_flight_inputs(outer, refs, models.coefficients, models.airframe, surr, trim)
+    set_flight_inputs(outer, refs, models.coefficients, models.airframe, surr,
+                      models.aero if aero == "hf" else None)
     t0 = time.perf_counter()
     out: dict[str, Any] = {"aero": aero, "success": False, "gains": None, "fcp_mean": None,
                            "error": None}

@@ -28,7 +28,7 @@ import numpy as np
 import openmdao.api as om
 
 from daimyo_mdao.components.aero_avl import AeroOptions, aero_analysis
-from daimyo_mdao.components.controller import CascadedController, gains_array
+from daimyo_mdao.components.controller import CascadedController, gains_array, trim_kwargs
 from daimyo_mdao.components.emulator import Airframe, Disturbances, Emulator
 from daimyo_mdao.components.flat_ocp import solve_mission_full
 from daimyo_mdao.components.flatness import LFCoefficients
@@ -90,7 +90,7 @@ def design_gap(
         refs.append(sol.reference)
         ref_thrust.append(float(sol.reference.thrust_integral))
     airframe = Airframe.from_geometry(geom)
-    controller = CascadedController(coeffs, elevon_trim=float(aero.delta_star))
+    controller = CascadedController(coeffs, **trim_kwargs(aero))
     k = gains_array(dict(gains))
     ids = list(range(len(refs)))
     out: dict[str, Any] = {}

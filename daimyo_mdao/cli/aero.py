@@ -26,7 +26,7 @@ from daimyo_mdao.components.design import load_design
 from daimyo_mdao.errors import BadInputError
 
 #: Results printed in degrees (as the paper's table).
-_DEGREES = ("alpha_star", "delta_star")
+_DEGREES = ("alpha_star", "delta_star", "incidence")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

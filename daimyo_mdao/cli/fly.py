@@ -144,7 +144,7 @@ def run(args: argparse.Namespace) -> int:
     import openmdao.api as om
 
     from daimyo_mdao.components.aero_avl import aero_analysis
-    from daimyo_mdao.components.controller import CascadedController, gains_array
+    from daimyo_mdao.components.controller import CascadedController, gains_array, trim_kwargs
     from daimyo_mdao.components.emulator import Airframe, Disturbances, Emulator, LFAeroModel
     from daimyo_mdao.components.flat_ocp import solve_mission_full
     from daimyo_mdao.components.flatness import LFCoefficients
@@ -174,7 +174,7 @@ def run(args: argparse.Namespace) -> int:
             return 1
         refs.append(sol.reference)
     airframe = Airframe.from_geometry(geom)
-    trim = float(aero.delta_star) if args.aero == "hf" else 0.0
+    trim = trim_kwargs(aero) if args.aero == "hf" else {}
     surr = aero.surrogates
     tuning_info = None
     if args.tune:
@@ -187,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
         progress(f"fly: tuning the gains ({n_samples} samples per mission) ...")
         try:
             tuned = tune_gains(refs, coeffs, airframe, surr if args.aero == "hf" else None,
-                               settings, delta_star=trim)
+                               settings, trim=aero if args.aero == "hf" else None)
         except om.AnalysisError as exc:
             progress(f"fly: tuning failed, no gain set flies every mission: {exc}")
             if args.json:
@@ -200,7 +200,7 @@ def run(args: argparse.Namespace) -> int:
         progress(f"fly: tuned gains after {tuned.n_evaluations} candidates "
                  f"({tuned.n_failed} failed): {json.dumps(gains)}")
     aero_model = KrigingAeroModel(surr) if args.aero == "hf" else LFAeroModel(coeffs)
-    em = Emulator(aero_model, airframe, CascadedController(coeffs, elevon_trim=trim), dist)
+    em = Emulator(aero_model, airframe, CascadedController(coeffs, **trim), dist)
     progress(f"fly: {len(refs)} missions x {n_samples} samples in the emulator ...")
     res = em.fly(refs, gains_array(gains), n_samples, args.seed, record=True,
                  mission_ids=list(range(len(refs))))

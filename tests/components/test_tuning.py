@@ -5,7 +5,12 @@ import numpy as np
 import openmdao.api as om
 import pytest
 
-from daimyo_mdao.components.controller import GAIN_LOWER, GAIN_UPPER, CascadedController
+from daimyo_mdao.components.controller import (
+    GAIN_LOWER,
+    GAIN_UPPER,
+    CascadedController,
+    trim_kwargs,
+)
 from daimyo_mdao.components.emulator import Airframe, Disturbances, Emulator, LFAeroModel
 from daimyo_mdao.components.flatness import LFCoefficients
 from daimyo_mdao.components.tuning import (
@@ -116,11 +121,10 @@ def test_tuned_baseline_flies_every_sample_of_every_mission():
          **aero.lf_coefficients_mapping()})
     refs = [solve_mission(m, coeffs) for m in MISSIONS]
     air = Airframe.from_geometry(geo)
-    res = tune_gains(refs, coeffs, air, aero.surrogates, TuningSettings(),
-                     delta_star=float(aero.delta_star))
+    res = tune_gains(refs, coeffs, air, aero.surrogates, TuningSettings(), trim=aero)
     gains = np.array(list(res.gains.values()))
     em = Emulator(KrigingAeroModel(aero.surrogates), air,
-                  CascadedController(coeffs, elevon_trim=float(aero.delta_star)), Disturbances())
+                  CascadedController(coeffs, **trim_kwargs(aero)), Disturbances())
     flown = em.fly(refs, gains, n_samples=16, seed=0, mission_ids=[0, 1, 2, 3])
     assert flown.all_success
     assert np.sum(flown.thrust_integral[:, :, 0], axis=0).mean() == pytest.approx(
