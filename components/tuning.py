@@ -177,6 +177,20 @@ class FlightEvaluationGroup(om.Group):
         self.connect("flights.thrust_samples", "up_thrust.values")
         self.connect("flights.sample_success", "up_thrust.success")
 
+    def prefetch_design_batch(self, cases: Sequence[Mapping[str, np.ndarray]]) -> None:
+        """Batch hook of :class:`~daimyo_mdao.drivers.DaimyoBODriver`: fly these gains together.
+
+        Parameters
+        ----------
+        cases : sequence of mapping
+            Design-variable values of the designs the driver evaluates next;
+            those holding ``gains`` (the tuning problem's design variable) are
+            passed to :meth:`EmulatorComp.prefetch`.
+        """
+        gains = [c["gains"] for c in cases if "gains" in c]
+        if gains:
+            self.flights.prefetch(gains)
+
 
 def tuning_problem_factory(n_nodes: int, settings: TuningSettings = TuningSettings(),
                            missions: Sequence[str] = MISSIONS,

@@ -54,17 +54,17 @@ class SubproblemComp(om.ExplicitComponent):
 
     def initialize(self):
         """Declare options."""
-        self.options.declare("problem_factory", types=object,
+        self.options.declare("problem_factory", types=object, recordable=False,
                              desc="Zero-argument callable returning an un-setup om.Problem")
         self.options.declare("inputs", types=dict, default={},
                              desc="Outer input name -> inner promoted name")
         self.options.declare("outputs", types=dict, default={},
                              desc="Outer output name -> inner promoted name")
-        self.options.declare("check", default=None, allow_none=True,
+        self.options.declare("check", default=None, allow_none=True, recordable=False,
                              desc="Callable check(prob) raising om.AnalysisError on failure")
         self.options.declare("run_driver", default=True, types=bool,
                              desc="Run the inner driver (True) or only the inner model")
-        self.options.declare("describe_failure", default=None, allow_none=True,
+        self.options.declare("describe_failure", default=None, allow_none=True, recordable=False,
                              desc="Callable describe_failure(prob) -> str explaining a failed "
                                   "inner driver in the AnalysisError message")
         self._inner: om.Problem | None = None

@@ -43,6 +43,15 @@ file holds the whole history). Randomness comes only from
 functions of the data and the warm start, and the warm start is read back from the
 cases, so a resumed run proposes exactly the points an uninterrupted one would.
 
+Batched evaluation. Before a serial batch of several designs (the initial design, a
+batch of ``q`` proposals) the driver hands their design-variable values (model units,
+one dict per design, keyed like ``get_design_var_values``) to every subsystem of the
+model that has a method ``prefetch_design_batch(cases)``; such a subsystem may compute
+them all at once and serve the following evaluations from its results (the tuning
+problem's flights do: :class:`~daimyo_mdao.components.emulator.EmulatorComp`). Each
+design still goes through ``run_model`` and the recorder, in the same order, with the
+same values.
+
 Parallel evaluation under MPI. Run the script with ``mpirun -n P`` (mpi4py installed) and
 the driver does what ``om.DOEDriver`` does with ``procs_per_model``: ``_setup_comm``
 splits the problem's communicator into ``P / procs_per_model`` model groups (colour
@@ -565,10 +574,27 @@ class DaimyoBODriver(Driver):
     def _evaluate_tasks(self, tasks: list[_Task]) -> None:
         """Evaluate and record ``tasks`` in order, appending to ``self._records``."""
         if self._n_groups == 1:
+            if len(tasks) > 1:
+                self._prefetch(tasks)
             for task in tasks:
                 self._evaluate(task)
         else:
             self._evaluate_parallel(tasks)
+
+    def _prefetch(self, tasks: list[_Task]) -> None:
+        """Announce the design-variable values of ``tasks`` to the model's batch hooks."""
+        model = self._problem().model
+        hooks = [s for s in model.system_iter(include_self=True, recurse=True)
+                 if callable(getattr(s, "prefetch_design_batch", None))]
+        if not hooks:
+            return
+        cases = []
+        for task in tasks:
+            self._set_point(self._new_record(task).u)
+            cases.append({k: np.array(v, dtype=float, copy=True)
+                          for k, v in self.get_design_var_values(driver_scaling=False).items()})
+        for hook in hooks:
+            hook.prefetch_design_batch(cases)
 
     def _evaluate(self, task: _Task) -> None:
         """Run the model at one task's point and record the case (one model group)."""

@@ -237,7 +237,7 @@ def test_exported_surrogates_equal_smt(baseline):
 
 def test_hf_force_torque_at_the_operating_point(baseline):
     v = 25.0
-    a = baseline.alpha_star
+    a = baseline.alpha_star - baseline.incidence   # the surrogates are about the thrust axis
     vel = np.array([[v * math.cos(a), 0.0, -v * math.sin(a)]])
     f, tau = hf_force_torque(baseline.surrogates, vel, np.zeros((1, 3)),
                              np.full((1, 2), baseline.delta_star))

@@ -129,3 +129,58 @@ def test_tuned_baseline_flies_every_sample_of_every_mission():
     assert flown.all_success
     assert np.sum(flown.thrust_integral[:, :, 0], axis=0).mean() == pytest.approx(
         res.thrust_mean, rel=1e-9)
+
+
+# ------------------------------------------------------------------ batched gain sets
+def _outputs(p):
+    return {k: p.get_val(f"flights.{k}").copy() for k in (
+        "thrust_integral", "state_error_integral", "input_rate_integral", "success",
+        "thrust_samples", "fcp_samples", "sample_success")}
+
+
+def test_prefetched_gain_sets_fly_in_one_call_with_identical_results():
+    refs = _refs(T=1.0)
+    s = TuningSettings(aero="lf", n_samples=2, seed=5)
+    sets = [STIFF, STIFF * 0.9, np.array([1500.0, 30.0, 1000.0, 0.5, 2.0, 0.2])]
+    one = _flight_problem(refs, s)
+    expected = []
+    for g in sets:
+        one.set_val("gains", g)
+        one.run_model()
+        expected.append(_outputs(one))
+    comp_one = one.model.fcp.flights
+    assert comp_one.n_fly_calls == 3
+
+    batch = _flight_problem(refs, s)
+    comp = batch.model.fcp.flights
+    batch.model.fcp.prefetch_design_batch([{"gains": g} for g in sets])
+    for g, exp in zip(sets, expected):
+        batch.set_val("gains", g)
+        batch.run_model()
+        got = _outputs(batch)
+        for k in exp:
+            np.testing.assert_array_equal(got[k], exp[k])
+    assert comp.n_fly_calls == 1 and comp.n_gain_sets_flown == 3
+    # another design (here: another reference) drops the cache: flown again
+    set_flight_inputs(batch, _refs(T=1.1), C, AIR)
+    batch.set_val("gains", sets[0])
+    batch.run_model()
+    assert comp.n_fly_calls == 2
+
+
+def test_tuning_driver_prefetches_its_initial_design():
+    refs = _refs(T=1.0)
+    s = TuningSettings(aero="lf", n_samples=1, n_initial=4, max_iterations=1)
+    comp = tuning_subproblem(refs[0].t.size, s, tuple(r.mission for r in refs))
+    outer = om.Problem(reports=False)
+    outer.model.add_subsystem("tuning", comp, promotes=["*"])
+    outer.setup()
+    set_flight_inputs(outer, refs, C, AIR)
+    outer.run_model()
+    flights = comp.inner_problem.model.fcp.flights
+    n_eval = len(comp.inner_problem.driver.evaluated)
+    # the initial design (the two warm starts + Sobol points) in one call, then one per
+    # iteration
+    assert n_eval == 4 + 1
+    assert flights.n_gain_sets_flown == n_eval
+    assert flights.n_fly_calls == 2
