@@ -31,9 +31,14 @@ The emulator is the paper's high-fidelity environment F_HF(xi, u | d, eps)
   sensing and computing take one period produces). Commands are saturated at
   ``0 <= T_i <= 25 N`` and ``|delta_i| <= 15 deg``.
 * **Integration**: classical Runge-Kutta 4 with ``substeps`` steps per control
-  period (default 2, i.e. 5 ms); the input ramp and the turbulence are
-  evaluated at the stage times. Halving the step changes the thrust integral by
-  far less than 0.1 % (``tests/components/test_emulator.py``).
+  period (default 1, i.e. the 10 ms period); the input ramp and the turbulence
+  are evaluated at the stage times. Against 4 substeps, 128 HF flights each of
+  the baseline and of a stable Sobol design (8 samples, 4 gain sets, all
+  missions) change their thrust integral by at most 0.075 % (0.005 % summed
+  over the missions, far below the Monte Carlo spread), their state-error
+  integral by 0.2 % and their crash set not at all; 2 substeps cost 1.5 times
+  as much for 0.004 % (``tests/components/test_emulator.py`` checks the
+  default against its half step).
 * **Irreducible stochasticity** eps: :class:`Disturbances` (module
   :mod:`~daimyo_mdao.components.disturbances`, re-exported here; wind, turbulence,
   thrust, aerodynamic, mass, inertia and cog scatter, initial-state error,
@@ -294,7 +299,8 @@ class EmulatorSettings:
     control_rate : float
         Controller sampling rate [Hz] (the paper's 100 Hz).
     substeps : int
-        Runge-Kutta 4 steps per control period.
+        Runge-Kutta 4 steps per control period (1: accurate to < 0.1 % in the
+        thrust integral, see the module notes).
     hold : str
         ``"foh"``: one-sample delay and first-order hold (the paper's);
         ``"zoh"``: the command is applied at once and held (ideal, for studies).
@@ -309,7 +315,7 @@ class EmulatorSettings:
     """
 
     control_rate: float = 100.0
-    substeps: int = 2
+    substeps: int = 1
     hold: str = "foh"
     integrator: str = "rk4"
     rtol: float = 1e-8
