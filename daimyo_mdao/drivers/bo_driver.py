@@ -145,6 +145,12 @@ class _Plan:
     hyper: dict[str, Any] | None
 
 
+def _hms(seconds: float) -> str:
+    """Format seconds as ``h:mm:ss``."""
+    s = int(round(max(seconds, 0.0)))
+    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
+
+
 @dataclass
 class _Task:
     """One design to evaluate: unit-cube point and its place in the run."""
@@ -794,8 +800,32 @@ class DaimyoBODriver(Driver):
             for other in self._records:
                 other.snapshot = None
         status = "ok" if rec.success else f"FAILED ({rec.error})"
-        self._log(f"it {rec.iteration} #{rec.index}: {status} in {seconds:.2f} s{where}")
         self._records.append(rec)
+        self._log(f"it {rec.iteration} #{rec.index}: {status} in {seconds:.2f} s{where}"
+                  f" | {self._progress()}")
+
+    def _progress(self) -> str:
+        """Return ``done/planned designs, failures, hypervolume, elapsed, time left``."""
+        recs = self._records
+        n, n_fail = len(recs), sum(not r.success for r in recs)
+        planned = max(getattr(self, "_planned_total", n), n)
+        ys = [r.y for r in recs if r.success and r.y is not None and self._is_feasible(r.g)]
+        first = [r.y for r in recs if r.success and r.y is not None and r.iteration == 0]
+        hv = 0.0
+        if ys:
+            ref = self.options["ref_point"]
+            base = np.array(first or ys)
+            if ref is None:
+                hi, lo = base.max(axis=0), base.min(axis=0)
+                ref = hi + self.options["settings"].ref_margin * np.where(hi > lo, hi - lo, 1.0)
+            hv = hypervolume(np.array(ys), np.asarray(ref, dtype=float).ravel())
+        elapsed = time.perf_counter() - getattr(self, "_run_t0", time.perf_counter())
+        new = n - getattr(self, "_run_n_resumed", 0)
+        text = (f"{n}/{planned} designs, {n_fail} failed, hypervolume {hv:.4g}, "
+                f"elapsed {_hms(elapsed)}")
+        if new > 0 and planned > n:
+            text += f", about {_hms(elapsed / new * (planned - n))} left at most"
+        return text
 
     def _is_feasible(self, g: np.ndarray | None) -> bool:
         if g is None:
@@ -837,6 +867,8 @@ class DaimyoBODriver(Driver):
         budget = self.options["max_evaluations"]
         budget = math.inf if budget is None else budget
         n0 = self._n_initial()
+        self._run_t0, self._run_n_resumed = time.perf_counter(), len(records)
+        self._planned_total = int(min(budget, n0 + self.options["max_iterations"] * self._q))
         done = {(r.iteration, r.index) for r in records}
         doe = self._sobol(0, n0)
         given = self._initial_points_unit()

@@ -1,6 +1,7 @@
 """DaimyoBODriver on functions with known optima and fronts (fixed seeds and budgets)."""
 
 import json
+import re
 
 import numpy as np
 import openmdao.api as om
@@ -423,3 +424,24 @@ def test_initial_points_are_evaluated_first_and_validated():
     bad, _ = branin_problem(n_initial=5, max_iterations=0, initial_points=[[50.0, 1.0]])
     with pytest.raises(ValueError, match="outside the design variable bounds"):
         bad.run_driver()
+
+
+def test_progress_lines_count_designs_failures_hypervolume_and_time_left(capfd):
+    prob = om.Problem()
+    prob.model.add_subsystem("zdt1", ZDT1Comp(), promotes=["*"])
+    prob.model.add_design_var("x", lower=0.0, upper=1.0)
+    prob.model.add_objective("f1")
+    prob.model.add_objective("f2")
+    prob.driver = DaimyoBODriver(n_initial=6, max_iterations=3, seed=0, verbose=True,
+                                 ref_point=[1.1, 11.0])
+    prob.setup()
+    capfd.readouterr()
+    prob.run_driver()
+    lines = [ln for ln in capfd.readouterr().err.splitlines() if " | " in ln]
+    assert len(lines) == 9
+    assert "1/9 designs, 0 failed" in lines[0] and "left at most" in lines[0]
+    last = lines[-1]
+    assert "9/9 designs, 0 failed" in last and "left" not in last
+    hv = float(last.split("hypervolume ")[1].split(",")[0])
+    assert hv == pytest.approx(prob.driver.hypervolume_history[-1], rel=1e-3)
+    assert re.search(r"elapsed \d+:\d\d:\d\d", last)
