@@ -25,9 +25,12 @@ Readings of the paper: the state error ``|xi* - xi|^2`` mixes units as printed
 (m, rad, m/s, rad/s), with the attitude part the rotation vector between the
 flown and the reference attitude; ``|du/dt|^2`` mixes N/s and rad/s as printed.
 The search is warm-started from :data:`WARM_START_GAINS` (tuned for the
-baseline) and the paper's printed baseline gains, evaluated first in the BO's
-initial design; not from the previous design's gains, which would make a run
-depend on evaluation order (resume, MPI).
+baseline), :data:`STIFF_POSITION_GAINS` (the position loop at the paper's
+upper stiffness bound with a light integral: it flies the stable designs whose
+AVL wing the phi-theory model describes less well, where the baseline's gains
+drift out of the 20 m bound) and the paper's printed baseline gains, evaluated
+first in the BO's initial design; not from the previous design's gains, which
+would make a run depend on evaluation order (resume, MPI).
 """
 
 from __future__ import annotations
@@ -64,7 +67,11 @@ W4, W5 = 0.1, 1.0
 #: the warm start of every tuning. A fixed, documented warm start rather than the previous
 #: design's gains keeps a run reproducible when it is resumed or evaluated in parallel.
 WARM_START_GAINS: tuple[float, ...] = (1294.0, 12.5, 2000.0, 0.51, 0.13, 0.0)
-#: The paper's printed baseline gains (Table of variables), the second warm start.
+#: Position loop at the paper's upper bound kp_p = 0.8 with damping and a light integral,
+#: the second warm start: of the six first Sobol designs of the quick budget it flies two
+#: under disturbances (4 samples, every mission) that :data:`WARM_START_GAINS` does not.
+STIFF_POSITION_GAINS: tuple[float, ...] = (1294.0, 12.5, 2000.0, 0.8, 1.0, 0.3)
+#: The paper's printed baseline gains (Table of variables), the third warm start.
 PAPER_BASELINE_GAINS: tuple[float, ...] = (1508.0752, 12.0, 467.764, 0.0091, 0.1817, 0.0)
 
 #: Paper's mission names, in the paper's order.
@@ -123,7 +130,7 @@ class TuningSettings:
     gain_lower: tuple[float, ...] = tuple(GAIN_LOWER)
     gain_upper: tuple[float, ...] = tuple(GAIN_UPPER)
     initial_gains: tuple[tuple[float, ...], ...] = field(
-        default_factory=lambda: (WARM_START_GAINS, PAPER_BASELINE_GAINS))
+        default_factory=lambda: (WARM_START_GAINS, STIFF_POSITION_GAINS, PAPER_BASELINE_GAINS))
 
     def __post_init__(self):
         """Validate."""
