@@ -133,8 +133,8 @@ def gains_array(gains: Any) -> np.ndarray:
 TRIM_INPUTS: tuple[str, ...] = ("delta_star", "alpha_star", "incidence", "trim_slope")
 
 
-def trim_kwargs(values: Any) -> dict[str, float]:
-    """Trim arguments of :class:`CascadedController` from the aero block's results.
+def trim_values(values: Any) -> dict[str, float]:
+    """Return the :data:`TRIM_INPUTS` of the aero block's results as floats.
 
     Parameters
     ----------
@@ -145,18 +145,31 @@ def trim_kwargs(values: Any) -> dict[str, float]:
     Returns
     -------
     dict
+        ``{name: value}`` for :data:`TRIM_INPUTS`.
+    """
+    keyed = isinstance(values, Mapping) or hasattr(values, "keys")
+    return {n: float(np.asarray(values[n] if keyed else getattr(values, n),
+                                dtype=float).ravel()[0]) for n in TRIM_INPUTS}
+
+
+def trim_kwargs(values: Any) -> dict[str, float]:
+    """Trim arguments of :class:`CascadedController` from the aero block's results.
+
+    Parameters
+    ----------
+    values : AeroResult or mapping
+        See :func:`trim_values`.
+
+    Returns
+    -------
+    dict
         ``elevon_trim`` (``delta_star``), ``trim_alpha`` (``alpha_star -
         incidence``, the operating point's body-frame angle of attack) and
         ``trim_slope``.
     """
-    def get(name: str) -> float:
-        v = values[name] if isinstance(values, Mapping) or hasattr(values, "keys") \
-            else getattr(values, name)
-        return float(np.asarray(v, dtype=float).ravel()[0])
-
-    return {"elevon_trim": get("delta_star"),
-            "trim_alpha": get("alpha_star") - get("incidence"),
-            "trim_slope": get("trim_slope")}
+    v = trim_values(values)
+    return {"elevon_trim": v["delta_star"], "trim_alpha": v["alpha_star"] - v["incidence"],
+            "trim_slope": v["trim_slope"]}
 
 
 @dataclass(frozen=True)
@@ -243,15 +256,13 @@ class CascadedController:
                 raise BadInputError(f"controller {name} must be finite, got {v}")
         self._inertia = np.array([model.I_xx, model.I_yy, model.I_zz])[:, None]
 
-    def trim_deflection(self, R: np.ndarray, v_air: np.ndarray) -> np.ndarray:
-        """Symmetric elevon trim ``(n,)`` of the trim schedule at attitude ``R`` and air velocity.
+    def trim_deflection(self, v_loc: np.ndarray) -> np.ndarray:
+        """Symmetric elevon trim ``(n,)`` of the trim schedule at a body-frame air velocity.
 
         Parameters
         ----------
-        R : ndarray
-            ``(3, 3, n)`` body-to-global rotations.
-        v_air : ndarray
-            ``(3, n)`` global air-relative velocity [m/s].
+        v_loc : ndarray
+            ``(3, n)`` air-relative velocity in the body frame [m/s].
 
         Returns
         -------
@@ -259,15 +270,13 @@ class CascadedController:
             ``delta_star + w trim_slope (alpha - trim_alpha)`` limited to the
             elevon range, ``w`` the low-speed fade (see module notes).
         """
-        n = v_air.shape[1]
+        n = v_loc.shape[1]
         base = np.full(n, self.elevon_trim)
         if self.trim_slope != 0.0:
-            vx = R[0, 0] * v_air[0] + R[1, 0] * v_air[1] + R[2, 0] * v_air[2]
-            vz = R[0, 2] * v_air[0] + R[1, 2] * v_air[1] + R[2, 2] * v_air[2]
-            speed = np.sqrt(np.sum(v_air * v_air, axis=0))
+            speed = np.sqrt(np.sum(v_loc * v_loc, axis=0))
             lo, hi = self.TRIM_FADE_SPEEDS
             w = np.clip((speed - lo) / (hi - lo), 0.0, 1.0)
-            alpha = np.arctan2(-vz, vx)
+            alpha = np.arctan2(-v_loc[2], v_loc[0])
             dev = alpha - self.trim_alpha
             dev = dev - 2.0 * np.pi * np.round(dev / (2.0 * np.pi))
             base = base + w * self.trim_slope * dev
@@ -301,7 +310,9 @@ class CascadedController:
         """
         n = gains.shape[1]
         R0 = euler_to_rotation(ref.q[0], ref.q[1], ref.q[2])
-        trim = self.trim_deflection(R0, ref.v) * np.ones(n)
+        v0 = np.array([R0[0, i] * ref.v[0] + R0[1, i] * ref.v[1] + R0[2, i] * ref.v[2]
+                       for i in range(3)])
+        trim = self.trim_deflection(v0) * np.ones(n)
         return {
             "gamma_p": np.zeros((3, n)),
             "gamma_q": np.zeros((3, n)),
@@ -483,8 +494,8 @@ class CascadedController:
 
         # ---- allocation (Eq. invDyn) and saturation ----
         v_loc = np.array([R[0, i] * va[0] + R[1, i] * va[1] + R[2, i] * va[2] for i in range(3)])
+        trim = self.trim_deflection(v_loc)
         v_loc[0] = np.maximum(v_loc[0], st.min_forward_speed)
-        trim = self.trim_deflection(R, va)
         u = inputs_from_torque(tau_c.T, thrust, v_loc.T, c).T + self._trim_rows(trim)
         u = np.nan_to_num(u, nan=0.0, posinf=1e6, neginf=-1e6)
         sat = np.clip(u, U_LOWER[:, None], U_UPPER[:, None])

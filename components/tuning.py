@@ -47,6 +47,7 @@ from daimyo_mdao.components.controller import (
     GAIN_UPPER,
     TRIM_INPUTS,
     ControllerSettings,
+    trim_values,
 )
 from daimyo_mdao.components.design import GAIN_NAMES
 from daimyo_mdao.components.emulator import (
@@ -351,14 +352,9 @@ def set_flight_inputs(prob: om.Problem, references: Sequence[Any], lf_coefficien
     prob.set_val("mass", airframe.m)
     prob.set_val("inertia", airframe.inertia)
     prob.set_val("lT_y", airframe.lT_y)
-    for name in TRIM_INPUTS:
-        if trim is None:
-            val = 0.0
-        elif isinstance(trim, Mapping):
-            val = trim[name]
-        else:
-            val = getattr(trim, name)
-        prob.set_val(name, float(val))
+    values = dict.fromkeys(TRIM_INPUTS, 0.0) if trim is None else trim_values(trim)
+    for name, val in values.items():
+        prob.set_val(name, val)
     if surrogates is not None:
         for key, val in surrogates.to_arrays().items():
             prob.set_val(f"surr_{key}", val)

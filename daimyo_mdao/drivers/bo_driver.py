@@ -809,16 +809,11 @@ class DaimyoBODriver(Driver):
         recs = self._records
         n, n_fail = len(recs), sum(not r.success for r in recs)
         planned = max(getattr(self, "_planned_total", n), n)
-        ys = [r.y for r in recs if r.success and r.y is not None and self._is_feasible(r.g)]
-        first = [r.y for r in recs if r.success and r.y is not None and r.iteration == 0]
-        hv = 0.0
-        if ys:
-            ref = self.options["ref_point"]
-            base = np.array(first or ys)
-            if ref is None:
-                hi, lo = base.max(axis=0), base.min(axis=0)
-                ref = hi + self.options["settings"].ref_margin * np.where(hi > lo, hi - lo, 1.0)
-            hv = hypervolume(np.array(ys), np.asarray(ref, dtype=float).ravel())
+        ok = [r for r in recs if r.success and r.y is not None]
+        ys = [r.y for r in ok if self._is_feasible(r.g)]
+        ref = self._reference_point(np.array([r.y for r in ok]),
+                                    np.array([r.iteration == 0 for r in ok], dtype=bool))
+        hv = hypervolume(np.array(ys), ref) if ys and ref is not None else 0.0
         elapsed = time.perf_counter() - getattr(self, "_run_t0", time.perf_counter())
         new = n - getattr(self, "_run_n_resumed", 0)
         text = (f"{n}/{planned} designs, {n_fail} failed, hypervolume {hv:.4g}, "
@@ -1088,17 +1083,8 @@ class DaimyoBODriver(Driver):
         ys = self._y_scaled
         it = self.evaluated.iteration
         feas = self.evaluated.feasible
-        ref = self.options["ref_point"]
-        if ref is not None:
-            ref = np.asarray(ref, dtype=float).ravel()
-        else:
-            ok = self.evaluated.success & (it == 0)
-            if not np.any(ok):
-                ok = self.evaluated.success
-            if np.any(ok):
-                hi, lo = ys[ok].max(axis=0), ys[ok].min(axis=0)
-                span = np.where(hi > lo, hi - lo, 1.0)
-                ref = hi + self.options["settings"].ref_margin * span
+        succ = self.evaluated.success
+        ref = self._reference_point(ys[succ], (it == 0)[succ])
         self.hypervolume_ref_point = ref
         last = int(it.max()) if it.size else 0
         history = []
@@ -1109,6 +1095,21 @@ class DaimyoBODriver(Driver):
             else:
                 history.append(hypervolume(ys[sel].reshape(-1, n_y), ref))
         self.hypervolume_history = history
+
+    def _reference_point(self, ys: np.ndarray, initial: np.ndarray) -> np.ndarray | None:
+        """Hypervolume reference point: ``ref_point``, or the maxima plus ``ref_margin`` x range.
+
+        ``ys`` are the successful driver-scaled objectives, ``initial`` flags those of
+        the initial design (used when there are any, else all of ``ys``).
+        """
+        ref = self.options["ref_point"]
+        if ref is not None:
+            return np.asarray(ref, dtype=float).ravel()
+        base = ys[initial] if np.any(initial) else ys
+        if len(base) == 0:
+            return None
+        hi, lo = base.max(axis=0), base.min(axis=0)
+        return hi + self.options["settings"].ref_margin * np.where(hi > lo, hi - lo, 1.0)
 
     def pareto_set(self) -> EvaluatedSet:
         """Return the feasible, non-dominated evaluations (driver-scaled comparison).

@@ -49,7 +49,7 @@ GAINS = np.array([[2000.0, 40.0, 2000.0, 0.8, 4.0, 0.8]])
 def twisted():
     geom = geometry_and_mass(TWISTED)
     aligned = aero_analysis(TWISTED, OPTIONS)
-    plain = aero_analysis(TWISTED, OPTIONS.__class__(n_doe=60, align_thrust=False))
+    plain = aero_analysis(TWISTED, AeroOptions(n_doe=60, align_thrust=False))
     c = LFCoefficients.from_mapping({**{n: float(geom[n]) for n in ("m", "I_xx", "I_yy",
                                                                       "I_zz", "lT_y")},
                                      **aligned.lf_coefficients_mapping()})
@@ -140,22 +140,20 @@ def test_hf_and_lf_forces_agree_along_a_cruise_reference_only_when_aligned(twist
 # ------------------------------------------------------------------ trim schedule
 def _level(alpha, speed):
     n = np.size(alpha)
-    R = np.repeat(np.eye(3)[:, :, None], n, axis=2)
-    v = np.array([speed * np.cos(alpha), np.zeros(n), -speed * np.sin(alpha)])
-    return R, v
+    return np.array([speed * np.cos(alpha), np.zeros(n), -speed * np.sin(alpha)])
 
 
 def test_trim_schedule_values_fade_and_limits():
     c = LFCoefficients.from_paper("baseline")
     ctrl = CascadedController(c, elevon_trim=0.05, trim_alpha=0.1, trim_slope=-0.8)
-    R, v = _level(np.array([0.1, 0.15, 0.0, 0.1 + 1.0]), 20.0)
-    np.testing.assert_allclose(ctrl.trim_deflection(R, v)[:3], [0.05, 0.05 - 0.04, 0.05 + 0.08])
-    assert ctrl.trim_deflection(R, v)[3] == pytest.approx(-U_UPPER[2])      # limited
-    R, v = _level(np.array([0.3, 0.3, 0.3]), np.array([1.0, 3.5, 6.0]))
-    np.testing.assert_allclose(ctrl.trim_deflection(R, v),
+    v = _level(np.array([0.1, 0.15, 0.0, 0.1 + 1.0]), 20.0)
+    np.testing.assert_allclose(ctrl.trim_deflection(v)[:3], [0.05, 0.05 - 0.04, 0.05 + 0.08])
+    assert ctrl.trim_deflection(v)[3] == pytest.approx(-U_UPPER[2])      # limited
+    v = _level(np.array([0.3, 0.3, 0.3]), np.array([1.0, 3.5, 6.0]))
+    np.testing.assert_allclose(ctrl.trim_deflection(v),
                                [0.05, 0.05 - 0.5 * 0.16, 0.05 - 0.16])   # faded in 2..5 m/s
     const = CascadedController(c, elevon_trim=0.05)
-    np.testing.assert_allclose(const.trim_deflection(R, v), 0.05)
+    np.testing.assert_allclose(const.trim_deflection(v), 0.05)
     with pytest.raises(BadInputError, match="trim_slope"):
         CascadedController(c, trim_slope=float("nan"))
 
