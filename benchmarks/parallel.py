@@ -33,6 +33,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from daimyo_mdao.mpi_runtime import MPIRuntimeMissing, launcher_command
+
 GOAL = 1.8
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "RAYON_NUM_THREADS")
 
@@ -123,11 +125,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.child:
         return _child(args)
 
-    mpirun = shutil.which("mpirun") or shutil.which("mpiexec")
-    if mpirun is None:
-        raise SystemExit("mpirun not found: install Open MPI (make mpi-runtime) and mpi4py")
-    version = subprocess.run([mpirun, "--version"], capture_output=True, text=True).stdout
-    extra = ["--allow-run-as-root", "--oversubscribe"] if "Open MPI" in version else []
+    try:
+        launcher = launcher_command(args.ranks)
+    except MPIRuntimeMissing as exc:
+        raise SystemExit(str(exc)) from None
     tmp = Path(tempfile.mkdtemp(prefix="daimyo-parallel-"))
     base = [sys.executable, str(Path(__file__).resolve()), "--child", "--n-initial",
             str(args.n_initial), "--seed", str(args.seed)]
@@ -137,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
             s_out, s_res = tmp / f"serial{rep}.sql", tmp / f"serial{rep}.json"
             m_out, m_res = tmp / f"mpi{rep}.sql", tmp / f"mpi{rep}.json"
             _launch(base + ["--out", str(s_out), "--result", str(s_res)], "serial")
-            _launch([mpirun, *extra, "-n", str(args.ranks)] + base
+            _launch(launcher + base
                     + ["--out", str(m_out), "--result", str(m_res)], f"{args.ranks} ranks")
             pairs.append((json.loads(s_res.read_text()), json.loads(m_res.read_text())))
             same = same and _cases(s_out) == _cases(m_out)

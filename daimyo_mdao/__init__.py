@@ -8,3 +8,7 @@ propagation and plotting. The tail-sitter blocks of the paper's XDSM live in
 """
 
 __version__ = "0.1.0"
+
+from daimyo_mdao.mpi_runtime import guard_serial_mpi as _guard_serial_mpi
+
+_guard_serial_mpi()

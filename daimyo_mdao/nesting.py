@@ -7,7 +7,10 @@ design) both are wrong: a skipped tuning loop or an infeasible trajectory would
 silently feed stale numbers to the outer Bayesian optimisation. This component
 therefore
 
-* builds the inner :class:`om.Problem` from a factory and sets it up once,
+* builds the inner :class:`om.Problem` from a factory and sets it up once, as a
+  child of the outer problem and without OpenMDAO's command-line hooks, so that
+  ``openmdao n2 script.py`` (``tree``, ``list_pre_post`` ...) acts on the outer
+  problem: the inner one is an implementation detail of this component,
 * names every variable it passes explicitly (outer name -> inner promoted name),
   with units and shapes taken from the inner model,
 * always runs the inner driver (``run_driver``; a plain ``om.Driver`` just runs
@@ -32,6 +35,23 @@ from daimyo_mdao import mpi
 
 ProblemFactory = Callable[[], om.Problem]
 CheckFunction = Callable[[om.Problem], None]
+
+
+def _remove_command_line_hooks(prob: om.Problem) -> None:
+    """Unwrap the hooks OpenMDAO's command-line tools put on every new problem and driver.
+
+    ``openmdao n2 script.py`` and its siblings register a hook on ``Problem.setup`` or
+    ``final_setup`` of every problem and exit after the first call. Inner problems are set
+    up during the outer setup, so they would be shown instead of the outer one. Hooks
+    wrap the instance's methods in ``_HookDecorator`` objects; removing those instance
+    attributes restores the class methods.
+    """
+    from openmdao.utils.hooks import _HookDecorator
+
+    for obj in (prob, prob.driver):
+        for name, value in list(vars(obj).items()):
+            if isinstance(value, _HookDecorator):
+                delattr(obj, name)
 
 
 class SubproblemComp(om.ExplicitComponent):
@@ -94,7 +114,8 @@ class SubproblemComp(om.ExplicitComponent):
         # Under MPI the inner problem belongs to this component's processes (one, with the
         # BO driver's default procs_per_model=1), not to COMM_WORLD.
         prob.comm = self.comm
-        prob.setup(**mpi.setup_options())
+        _remove_command_line_hooks(prob)
+        prob.setup(parent=self, **mpi.setup_options())
         prob.final_setup()
         self._inner = prob
 

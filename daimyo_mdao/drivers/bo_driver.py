@@ -116,6 +116,7 @@ import time
 import traceback
 import warnings
 from dataclasses import dataclass
+from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Any
 
@@ -356,6 +357,7 @@ class DaimyoBODriver(Driver):
     def _setup_driver(self, problem: om.Problem) -> None:
         super()._setup_driver(problem)
         self._setup_spaces()
+        self._blank_sources = self._recorded_responses(problem)
         if self.options["resume"] and not self._resume_loaded:
             self._resume_records = self._load_resume()
             self._resume_loaded = True
@@ -429,6 +431,34 @@ class DaimyoBODriver(Driver):
         self._con_upper = np.concatenate(chi) if chi else np.zeros(0)
         self._con_layout = tuple(clayout)
 
+    def _recorded_responses(self, problem: om.Problem) -> tuple[str, ...]:
+        """Outputs that an evaluation must compute afresh: responses and named includes.
+
+        The objectives' and constraints' sources, and the outputs the recording options
+        name explicitly (``includes`` other than ``"*"``), minus design variables. Before
+        each evaluation they are set to NaN (:meth:`_blank_responses`), so that a case
+        whose evaluation failed records NaN for them, never the previous design's values.
+        """
+        sources = [m["source"] for m in (*self._objs.values(), *self._cons.values())]
+        desvars = {m["source"] for m in self._designvars.values()}
+        patterns = [p for p in self.recording_options["includes"] if p != "*"]
+        if patterns:
+            meta = problem.model.get_io_metadata(iotypes="output", get_remote=True,
+                                                 return_rel_names=False)
+            for abs_name, m in meta.items():
+                if abs_name.startswith("_auto_ivc.") or abs_name in desvars:
+                    continue
+                if any(fnmatchcase(m["prom_name"], p) or fnmatchcase(abs_name, p)
+                       for p in patterns):
+                    sources.append(abs_name)
+        return tuple(dict.fromkeys(s for s in sources if s not in desvars))
+
+    def _blank_responses(self) -> None:
+        """Set :meth:`_recorded_responses` to NaN before an evaluation."""
+        prob = self._problem()
+        for name in self._blank_sources:
+            prob.set_val(name, np.nan)
+
     @property
     def _dim(self) -> int:
         return int(self._lower.size)
@@ -482,9 +512,12 @@ class DaimyoBODriver(Driver):
     def _rerecord(self, rec: Record) -> None:
         """Record a resumed case again (no evaluation), so the new file is complete."""
         problem = self._problem()
+        self._blank_responses()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             problem.load_case(rec.case)
+        if not rec.success:
+            self._blank_responses()  # a file written before failed cases held NaN
         with RecordingDebugging(self._get_name(), self.iter_count, self):
             self._rec_meta = {"success": int(rec.success), "msg": rec.to_msg()}
         self.iter_count += 1
@@ -558,6 +591,7 @@ class DaimyoBODriver(Driver):
     def _compute(self, rec: Record) -> None:
         """Run the model at the point set and fill ``rec`` (failure_exceptions: failed)."""
         model = self._problem().model
+        self._blank_responses()  # a failed evaluation leaves NaN, not the last design's values
         try:
             with model._relevance.nonlinear_active("iter"):
                 self._run_solve_nonlinear()

@@ -5,8 +5,8 @@ Branin on the unit square with Trieste's failure disk (centre (0.5, 0.4), radius
 in the wall time, and an output ``rank`` holding the MPI rank that evaluated the case.
 ``--crash-rank R --crash-after N`` raises a non-failure exception (a killed run) at the
 N-th evaluation of rank R. Rank 0 writes ``--result`` (JSON): the world size, whether
-mpi4py was imported, the number of model groups, the run's wall time and, when the run
-crashed, the error.
+mpi4py.MPI was imported (MPI initialised), the number of model groups, the run's wall
+time and, when the run crashed, the error.
 """
 
 import argparse
@@ -106,7 +106,8 @@ def main(argv=None):
     prob.cleanup()
     if is_root():
         with open(args.result, "w") as fh:
-            json.dump({"world_size": world_size(), "mpi4py_imported": "mpi4py" in sys.modules,
+            json.dump({"world_size": world_size(),
+                       "mpi4py_imported": "mpi4py.MPI" in sys.modules,
                        "n_groups": prob.driver.n_groups, "wall_time_s": wall, "error": error,
                        "n_evaluated": None if error else len(prob.driver.evaluated)}, fh)
     return 0

@@ -173,6 +173,36 @@ def test_recorded_cases_carry_success_flags_and_state(tmp_path):
             assert info["hyper"]["obj"][0]["theta"]  # the warm start a resume needs
 
 
+def test_failed_cases_record_nan_never_the_previous_designs_values(tmp_path):
+    path = tmp_path / "cases.sql"
+    prob, _ = branin_problem(recorder=path, unit=True, fail_disk=True, max_evaluations=16,
+                             seed=2)
+    prob.model.add_constraint("g", upper=1.8)
+    prob.driver.recording_options["includes"] = ["g"]
+    prob.setup()
+    prob.run_driver()
+    prob.cleanup()
+    reader = om.CaseReader(str(path))
+    cases = [reader.get_case(c) for c in reader.list_cases("driver", out_stream=None)]
+    ok = [bool(c.success) for c in cases]
+    assert any(ok) and not all(ok)
+    # a failed case right after a successful one: its values must not be the successful one's
+    assert any(not b and a for a, b in zip(ok, ok[1:]))
+    for case in cases:
+        f = case.get_objectives()["f"][0]
+        g = case.get_constraints()["g"][0]
+        info = json.loads(case.msg)["daimyo_bo"]
+        if case.success:
+            assert np.isfinite(f) and np.isfinite(g) and not info["error"]
+        else:
+            assert np.isnan(f) and np.isnan(g), (case.counter, f, g)
+            assert np.isnan(case.get_val("g")[0])
+            assert "inside the failure disk" in info["error"]
+    # the driver's own data (what a resume reads) is unaffected
+    ev = prob.driver.evaluated
+    assert np.all(np.isfinite(ev.Y[ev.success]))
+
+
 @pytest.mark.parametrize("q", [1, 2])
 def test_resumed_run_equals_uninterrupted_run(tmp_path, q):
     opts = dict(unit=True, fail_disk=True, max_evaluations=28, seed=4, q=q, stop_fraction=0.0)

@@ -1,8 +1,6 @@
 """daimyo_mdao.mpi: one-process answers without MPI, and the real thing on 2 ranks."""
 
 import json
-import os
-import shutil
 import subprocess
 import sys
 from importlib.util import find_spec
@@ -11,6 +9,7 @@ import pytest
 
 from daimyo_mdao import mpi
 from daimyo_mdao.errors import BadInputError
+from daimyo_mdao.mpi_runtime import launcher_command, launcher_env
 
 RANK_SCRIPT = r'''
 import json
@@ -88,21 +87,13 @@ def test_the_petsc_stand_in_refuses_to_become_a_vector():
 
 @pytest.mark.mpi
 def test_helpers_on_two_ranks(tmp_path):
-    exe = shutil.which("mpirun") or shutil.which("mpiexec")
-    if exe is None:
-        pytest.skip("mpirun not found (install Open MPI: make mpi-runtime)")
     if find_spec("mpi4py") is None:
-        pytest.skip("mpi4py not installed (pip install -e '.[mpi]')")
-    version = subprocess.run([exe, "--version"], capture_output=True, text=True).stdout
-    extra = ["--allow-run-as-root", "--oversubscribe"] if "Open MPI" in version else []
+        pytest.skip("mpi4py not installed (pip install -e '.[mpi]'; make test installs it)")
     script = tmp_path / "ranks.py"
     script.write_text(RANK_SCRIPT)
-    env = {k: v for k, v in os.environ.items()
-           if not k.startswith(("OMPI_", "PMIX_", "PMI_", "ORTE_", "OPAL_", "HYDRA_"))}
-    env["OMPI_MCA_btl_vader_single_copy_mechanism"] = "none"  # containers forbid CMA
-    proc = subprocess.run([exe, *extra, "-n", "2", sys.executable, str(script),
+    proc = subprocess.run([*launcher_command(2), sys.executable, str(script),
                            str(tmp_path / "out")], capture_output=True, text=True,
-                          timeout=300, env=env, cwd=tmp_path)
+                          timeout=300, env=launcher_env(), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     r0, r1 = (json.loads((tmp_path / f"out.{r}").read_text()) for r in (0, 1))
     assert (r0["rank"], r1["rank"], r0["size"], r0["root"], r1["root"]) == (0, 1, 2, True, False)

@@ -91,6 +91,11 @@ def test_run_survives_a_hang_and_a_crash_in_avl(tmp_path):
     errors = [json.loads(c.msg)["daimyo_bo"]["error"] for c in cases]
     assert "did not answer within" in errors[1] and "worker killed" in errors[1]
     assert "worker died" in errors[2]
+    # read the OpenMDAO way, a failed case holds NaN, never the previous design's numbers
+    for case, flew in zip(cases, [True, False, False, True, True]):
+        objs = np.concatenate([np.ravel(v) for v in case.get_objectives().values()])
+        assert bool(case.success) is flew
+        assert np.all(np.isfinite(objs)) if flew else np.all(np.isnan(objs)), (case.name, objs)
     assert cases[1].timestamp - cases[0].timestamp >= 0.95 * TIMEOUT
     assert cases[2].timestamp - cases[1].timestamp < TIMEOUT
     for r in rows[3:]:
