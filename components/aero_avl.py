@@ -108,6 +108,7 @@ from daimyo_mdao.components.avl_model import (
     FEATURE_NAMES,
     STATE_NAMES,
     Airfoil,
+    AVLEnvironmentError,
     AVLError,
     AVLRequest,
     Paneling,
@@ -582,6 +583,14 @@ class AeroResult:
 
 
 # ---------------------------------------------------------------------------- driver
+class AVLEnvironmentFailure(om.AnalysisError):
+    """AVL cannot run in this environment (an :class:`AVLEnvironmentError` in the worker).
+
+    An ``om.AnalysisError``, so a driver records the design as failed with the
+    message; ``daimyo aero`` turns it into ``error: ...`` and exit status 2.
+    """
+
+
 _WORKERS: dict[float, PersistentWorker] = {}
 
 
@@ -614,16 +623,24 @@ def call_avl(worker: PersistentWorker, func, *args, timeout: float | None = None
 
     Raises
     ------
+    AVLEnvironmentFailure
+        AVL cannot run in this environment (an ``om.AnalysisError`` too).
     om.AnalysisError
         Timeout (AVL hang), crash (Fortran stop, segfault), failed trim,
-        refused geometry or non-finite AVL output.
+        refused geometry, non-finite AVL output, or an ``OSError`` in the
+        worker (its message made a string: OpenMDAO prepends its own to an
+        error's first argument, a ``TypeError`` for an ``OSError``'s errno).
     """
     try:
         return worker.call(func, *args, timeout=timeout)
     except WorkerFailure as exc:
         raise om.AnalysisError(f"aero: AVL failed for this design: {exc}") from None
+    except AVLEnvironmentError as exc:
+        raise AVLEnvironmentFailure(f"aero: AVL cannot run in this environment: {exc}") from None
     except (AVLError, BadInputError, FloatingPointError) as exc:
         raise om.AnalysisError(f"aero: {exc}") from None
+    except OSError as exc:
+        raise om.AnalysisError(f"aero: AVL failed: {type(exc).__name__}: {exc}") from None
 
 
 def _airfoil(options: AeroOptions) -> Airfoil:
@@ -855,8 +872,15 @@ class AVLAeroComp(om.ExplicitComponent):
             z_cog=float(inputs["z_cog"][0]),
         )
         self.n_calls += 1
-        res = analyse_wing(wing, opts, (float(inputs["ldelta_x"][0]),
-                                        float(inputs["ldelta_y"][0])), call_index=self.n_calls)
+        try:
+            res = analyse_wing(wing, opts, (float(inputs["ldelta_x"][0]),
+                                            float(inputs["ldelta_y"][0])), call_index=self.n_calls)
+        except Exception as exc:
+            if not exc.args or isinstance(exc.args[0], str):
+                raise
+            # OpenMDAO prepends its msginfo to args[0]: a non-string one (an OSError's
+            # errno) would end as "TypeError: can only concatenate str" instead
+            raise om.AnalysisError(f"aero: {type(exc).__name__}: {exc}") from exc
         for n, v in res.scalars().items():
             outputs[n] = v
         for n, arr in res.surrogates.to_arrays().items():

@@ -87,8 +87,6 @@ from __future__ import annotations
 import hashlib
 import math
 import os
-import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -118,6 +116,17 @@ NU_AIR = 1.46e-5
 
 class AVLError(RuntimeError):
     """AVL did not give a usable answer for this design (non-finite, no trim convergence)."""
+
+
+class AVLEnvironmentError(AVLError):
+    """AVL cannot run in this environment at all, whatever the design.
+
+    OptVL missing, its ``optvl.libs`` missing, its library not copied, loaded
+    or checked (see :mod:`~daimyo_mdao.components.optvl_isolation`). A subclass
+    of :class:`AVLError`, so every handler of AVL failures (an OpenMDAO model
+    records a failed design) handles it; the command line tells it apart
+    (``error:`` and exit 2).
+    """
 
 
 # --------------------------------------------------------------------------- airfoil
@@ -545,28 +554,22 @@ class AVLWing:
     -----
     Geometry, hinge position, profile-drag polars and reference values are set
     in place by :meth:`set_geometry` (constructing a new ``OVLSolver`` leaks
-    about 12 MB that is never freed).
+    about 12 MB that is never freed). The solver loads its own copy of this
+    environment's AVL library (:func:`~daimyo_mdao.components.optvl_isolation.isolated_solver`);
+    :class:`AVLEnvironmentError` when AVL cannot run here.
     """
 
     SURFACE = "wing"
 
     def __init__(self, paneling: Paneling, airfoil: Airfoil):
-        from optvl import OVLSolver
+        from daimyo_mdao.components.optvl_isolation import isolated_solver
 
         self.paneling = paneling
         self.airfoil = airfoil
         geom = WingGeometry.rectangular(1.0, 0.2)
-        # OptVL loads a private copy of its library as a package in a fresh
-        # folder of the temp directory and refuses ("tmp directory collision")
-        # when that folder is importable, i.e. when the temp directory itself
-        # (or the working directory, if it is the temp directory) is on sys.path.
-        tmp = os.path.realpath(tempfile.gettempdir())
-        saved = list(sys.path)
-        sys.path[:] = [p for p in saved if os.path.realpath(p or os.getcwd()) != tmp]
-        try:
-            self._solver = OVLSolver(input_dict=self._input_dict(geom))
-        finally:
-            sys.path[:] = saved
+        # a private copy of this environment's AVL library, never through
+        # /tmp/optvl.libs (raises AVLEnvironmentError when AVL cannot run here)
+        self._solver = isolated_solver(input_dict=self._input_dict(geom))
         self.geometry: WingGeometry | None = None
         self.set_geometry(geom)
 

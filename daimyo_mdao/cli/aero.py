@@ -19,10 +19,12 @@ from daimyo_mdao.components.aero_avl import (
     SCALAR_META,
     SCALAR_OUTPUTS,
     AeroOptions,
+    AVLEnvironmentFailure,
     aero_analysis,
 )
-from daimyo_mdao.components.avl_model import AVL_COEFFICIENTS, load_airfoil
+from daimyo_mdao.components.avl_model import AVL_COEFFICIENTS, AVLEnvironmentError, load_airfoil
 from daimyo_mdao.components.design import load_design
+from daimyo_mdao.components.optvl_isolation import optvl_paths
 from daimyo_mdao.errors import BadInputError
 
 #: Results printed in degrees (as the paper's table).
@@ -73,10 +75,18 @@ def run(args: argparse.Namespace) -> int:
     options = AeroOptions(airfoil_file=args.airfoil, n_doe=args.n_doe,
                           n_validation=args.validation, surrogate=args.surrogate,
                           seed=args.seed)
+    try:
+        optvl_paths()  # OptVL and its libraries there, before any work
+    except AVLEnvironmentError as exc:
+        sys.stderr.write(f"error: aero: AVL cannot run in this environment: {exc}\n")
+        return 2
     progress(f"aero: AVL analysis of {args.design} ({options.paneling.n_vortices} vortices, "
              f"{options.n_doe} DoE states, {options.n_validation} validation states)")
     try:
         res = aero_analysis(design, options)
+    except AVLEnvironmentFailure as exc:
+        sys.stderr.write(f"error: {exc}\n")
+        return 2
     except om.AnalysisError as exc:
         sys.stderr.write(f"error: {exc}\n")
         return 1

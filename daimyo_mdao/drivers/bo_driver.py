@@ -432,7 +432,7 @@ class DaimyoBODriver(Driver):
         self._con_layout = tuple(clayout)
 
     def _recorded_responses(self, problem: om.Problem) -> tuple[str, ...]:
-        """Outputs that an evaluation must compute afresh: responses and named includes.
+        """Return the outputs an evaluation must compute afresh: responses and named includes.
 
         The objectives' and constraints' sources, and the outputs the recording options
         name explicitly (``includes`` other than ``"*"``), minus design variables. Before
