@@ -68,10 +68,27 @@ trailing edge down) and the nondimensional body rates ``p b/2V``, ``q c/2V``,
 ``r b/2V`` about the DESIGN.md body axes (x thrust, y left, z up). The
 surrogates' inputs (:data:`~daimyo_mdao.components.avl_model.FEATURE_NAMES`)
 replace the two angles by the unit air-relative velocity ``v / |v|`` in body
-axes: AVL's coefficients are low-degree polynomials of the velocity
-direction, rates and deflections (exactly so for the inviscid lattice,
-measured), but not of the angles, and the unit vector has no wrap-around or
-singularity anywhere on the sphere. The outputs are the six body-axis
+axes and the elevons by their symmetric and antisymmetric parts: AVL's
+coefficients are low-degree polynomials of the velocity direction, rates and
+deflections (exactly so for the inviscid lattice, measured), but not of the
+angles, and the unit vector has no wrap-around or singularity anywhere on the
+sphere.
+
+**Mirror symmetry** (``AeroOptions.symmetric``, default). The airframe is
+symmetric about its x-z plane, so side force, roll and yaw moment are odd and
+the longitudinal coefficients even under the mirror image (sideslip, roll and
+yaw rate and the antisymmetric elevon change sign). Each surrogate is fitted on
+the independent DoE states and exported as its exact even or odd part,
+``(y(x) +- y(M x)) / 2`` (:func:`~daimyo_mdao.surrogates.kriging.symmetrized`: a
+kriging predictor on the training points and their mirror images). In
+symmetric flight the surrogates then give no side force, roll or yaw moment;
+without it they gave up to about 2 N m of yaw and 1 N m of roll moment in
+symmetric flight (design 1, 100 states), more than the roll moment of 2 degrees
+of differential elevon at 20 m/s. Training on the mirrored states instead
+(half sampled, half mirrored) was tried and is worse: for an even coefficient
+the kernel ignores the odd inputs, every state and its image become one
+duplicated point, and the ill-conditioned fits lost an order of magnitude of
+accuracy in ``CZ`` and ``Cm``. The outputs are the six body-axis
 coefficients ``CX CY CZ Cl Cm Cn`` in the DESIGN.md body axes (AVL's with the
 y and z components negated), forces over ``q S``, roll and yaw over ``q S b``,
 pitch over ``q S c``.
@@ -106,6 +123,8 @@ from daimyo_mdao.components.avl_model import (
     AVL_COEFFICIENTS,
     FAULT_KINDS,
     FEATURE_NAMES,
+    MIRROR_COEFFICIENTS,
+    MIRROR_FEATURES,
     STATE_NAMES,
     Airfoil,
     AVLEnvironmentError,
@@ -120,14 +139,18 @@ from daimyo_mdao.components.avl_model import (
     states_to_features,
     wing_to_body_coefficients,
 )
+from daimyo_mdao.components.constants import DELTA_MAX, RHO
 from daimyo_mdao.components.design import validate_design
 from daimyo_mdao.components.geometry import geometry_and_mass
 from daimyo_mdao.errors import BadInputError
-from daimyo_mdao.surrogates.kriging import KrigingArrays, export_smt, predict_many, stack
+from daimyo_mdao.surrogates.kriging import (
+    KrigingArrays,
+    export_smt,
+    predict_many,
+    stack,
+    symmetrized,
+)
 from daimyo_mdao.workers import PersistentWorker, WorkerFailure
-
-#: Air density [kg/m^3] (DESIGN.md).
-RHO = 1.225
 
 #: Scalar results, in the order of the command line's JSON contract.
 SCALAR_OUTPUTS: tuple[str, ...] = (
@@ -232,6 +255,15 @@ class AeroOptions:
         direction on the thrust axis (default; see
         :func:`~daimyo_mdao.components.avl_model.analyse_avl`): the surrogates
         are then about the body (thrust-axis) frame. False: wing axes.
+    max_trim_deflection : float
+        Largest symmetric elevon deflection of a trimmed point [rad] (default:
+        the elevon limit). The operating point (maximum C_L / C_D in trimmed
+        flight) is sought among the polar's points that need no more; a design
+        with fewer than three such points fails here, before any trajectory or
+        tuning (it cannot fly trimmed).
+    symmetric : bool
+        Export each surrogate as its exact even or odd part under the mirror image
+        (see the module notes): twice the training points in the prediction.
     fault_injection : str or None
         Test-only hook for the fault-isolation tests (never set in normal
         use; nothing reads the environment): comma-separated ``kind:n``
@@ -258,6 +290,8 @@ class AeroOptions:
     rho: float = RHO
     timeout: float = 60.0
     align_thrust: bool = True
+    max_trim_deflection: float = DELTA_MAX
+    symmetric: bool = True
     fault_injection: str | None = None
 
     def __post_init__(self):  # noqa: D105
@@ -278,8 +312,8 @@ class AeroOptions:
 
     @property
     def n_train(self) -> int:
-        """Training points of each surrogate."""
-        return self.n_doe
+        """Training points of each exported surrogate (the DoE and, if symmetric, its images)."""
+        return 2 * self.n_doe if self.symmetric else self.n_doe
 
     def fault_for_call(self, call_index: int) -> str | None:
         """Fault kind injected at the ``call_index``-th AVL call (None: none, the normal case)."""
@@ -418,7 +452,8 @@ def flight_features(v_local, omega_local, delta, b: float, c: float):
     x = np.empty((v.shape[0], len(FEATURE_NAMES)))
     x[:, 0:3] = v / safe[:, None]
     x[~moving, 0] = 1.0
-    x[:, 3:5] = dl
+    x[:, 3] = 0.5 * (dl[:, 0] + dl[:, 1])
+    x[:, 4] = 0.5 * (dl[:, 0] - dl[:, 1])
     x[:, 5] = w[:, 0] * b / (2.0 * safe)
     x[:, 6] = w[:, 1] * c / (2.0 * safe)
     x[:, 7] = w[:, 2] * b / (2.0 * safe)
@@ -504,12 +539,15 @@ def train_surrogates(x: np.ndarray, y: np.ndarray, options: AeroOptions,
                      seed=options.seed + j, print_global=False)
         else:
             sm = KRG(poly=options.trend, corr="squar_exp", n_start=options.n_start,
-                     random_state=options.seed + j, print_global=False)
+                     seed=options.seed + j, print_global=False)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             sm.set_training_values(x, y[:, j])
             sm.train()
-        models.append(export_smt(sm))
+        model = export_smt(sm)
+        if options.symmetric:
+            model = symmetrized(model, MIRROR_FEATURES, int(MIRROR_COEFFICIENTS[j]))
+        models.append(model)
         smt_models.append(sm)
     surr = AeroSurrogates(models=tuple(models), lower=x.min(axis=0), upper=x.max(axis=0),
                           S=refs[0], b=refs[1], c=refs[2])
@@ -694,7 +732,8 @@ def analyse_wing(
                      drag=options.drag, cl_grid=tuple(float(c) for c in options.cl_grid),
                      states=states, validation_states=vstates,
                      fault=options.fault_for_call(call_index),
-                     align_thrust=options.align_thrust)
+                     align_thrust=options.align_thrust,
+                     max_trim=options.max_trim_deflection)
     worker = worker or default_worker(options.timeout)
     t1 = time.perf_counter()
     avl = call_avl(worker, analyse_avl, req, timeout=options.timeout)
@@ -780,7 +819,7 @@ def _assemble(wing: WingGeometry, options: AeroOptions, avl: dict, surr: AeroSur
 def aero_analysis(
     design: Mapping[str, float],
     options: AeroOptions = AeroOptions(),
-    mass_model: str = "paper",
+    mass_model: str = "physical",
     worker: PersistentWorker | None = None,
 ) -> AeroResult:
     """Aero block of a design given by its 12 variables (twists in degrees).
@@ -828,6 +867,8 @@ class AVLAeroComp(om.ExplicitComponent):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.n_calls = 0
+        #: The last design's full result (details such as the static margin), or None.
+        self.last_result: AeroResult | None = None
 
     def initialize(self):
         """Declare options."""
@@ -881,6 +922,7 @@ class AVLAeroComp(om.ExplicitComponent):
             # OpenMDAO prepends its msginfo to args[0]: a non-string one (an OSError's
             # errno) would end as "TypeError: can only concatenate str" instead
             raise om.AnalysisError(f"aero: {type(exc).__name__}: {exc}") from exc
+        self.last_result = res
         for n, v in res.scalars().items():
             outputs[n] = v
         for n, arr in res.surrogates.to_arrays().items():

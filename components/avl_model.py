@@ -104,11 +104,21 @@ AVL_COEFFICIENTS: tuple[str, ...] = ("CX", "CY", "CZ", "Cl", "Cm", "Cn")
 #: left elevon [rad, trailing edge down], body rates p b/2V, q c/2V, r b/2V
 #: about the DESIGN.md body axes (x thrust, y left, z up).
 STATE_NAMES: tuple[str, ...] = ("alpha", "beta", "delta1", "delta2", "p_hat", "q_hat", "r_hat")
-#: Surrogate inputs: the unit air-relative velocity in the DESIGN.md body axes,
-#: the two elevons [rad] and the three nondimensional body rates.
+#: Surrogate inputs: the unit air-relative velocity in the DESIGN.md body axes, the
+#: symmetric and antisymmetric elevon deflections ``(delta1 + delta2) / 2`` and
+#: ``(delta1 - delta2) / 2`` [rad] (AVL's ``sym`` and ``anti`` controls) and the three
+#: nondimensional body rates. The mirror image about the symmetry plane flips the
+#: sign of ``vy_hat delta_anti p_hat r_hat`` and keeps the others (:data:`MIRROR_FEATURES`).
 FEATURE_NAMES: tuple[str, ...] = (
-    "vx_hat", "vy_hat", "vz_hat", "delta1", "delta2", "p_hat", "q_hat", "r_hat",
+    "vx_hat", "vy_hat", "vz_hat", "delta_sym", "delta_anti", "p_hat", "q_hat", "r_hat",
 )
+#: Sign of each state (:data:`STATE_NAMES`, with the elevons swapped) in the mirror image.
+MIRROR_STATES = np.array([1.0, -1.0, 1.0, 1.0, -1.0, 1.0, -1.0])
+#: Sign of each feature (:data:`FEATURE_NAMES`) in the mirror image.
+MIRROR_FEATURES = np.array([1.0, -1.0, 1.0, 1.0, -1.0, -1.0, 1.0, -1.0])
+#: Sign of each body-axis coefficient (:data:`AVL_COEFFICIENTS`) in the mirror image:
+#: side force, roll and yaw change sign, the longitudinal ones do not.
+MIRROR_COEFFICIENTS = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
 
 #: Kinematic viscosity of sea-level air [m^2/s] (ISA, rho = 1.225 kg/m^3).
 NU_AIR = 1.46e-5
@@ -425,11 +435,30 @@ def states_to_features(states: np.ndarray) -> np.ndarray:
     """Surrogate inputs (:data:`FEATURE_NAMES`) of sampled states (:data:`STATE_NAMES`).
 
     The velocity direction of ``alpha, beta`` in the DESIGN.md body axes is
-    ``(cos a cos b, -sin b, -sin a cos b)``; the other entries are copied.
+    ``(cos a cos b, -sin b, -sin a cos b)``; the elevons become their symmetric and
+    antisymmetric parts; the rates are copied.
     """
     s = np.atleast_2d(np.asarray(states, float))
     a, b = s[:, 0], s[:, 1]
-    return np.column_stack([np.cos(a) * np.cos(b), -np.sin(b), -np.sin(a) * np.cos(b), s[:, 2:]])
+    return np.column_stack([np.cos(a) * np.cos(b), -np.sin(b), -np.sin(a) * np.cos(b),
+                            0.5 * (s[:, 2] + s[:, 3]), 0.5 * (s[:, 2] - s[:, 3]), s[:, 4:]])
+
+
+def mirror_states(states: np.ndarray) -> np.ndarray:
+    """Mirror images of flight states about the symmetry plane (:data:`STATE_NAMES`).
+
+    Sideslip, roll and yaw rate change sign and the two elevons swap: the
+    airframe is symmetric, so AVL's answer there is the mirror of its answer at
+    the original state (:func:`mirror_coefficients`).
+    """
+    s = np.array(np.atleast_2d(np.asarray(states, float)))
+    s[:, [2, 3]] = s[:, [3, 2]]
+    return s * MIRROR_STATES
+
+
+def mirror_coefficients(coeffs: np.ndarray) -> np.ndarray:
+    """Body-axis coefficients (:data:`AVL_COEFFICIENTS`, DESIGN.md axes) of the mirror image."""
+    return np.asarray(coeffs, float) * MIRROR_COEFFICIENTS
 
 
 def avl_to_body(coeffs: np.ndarray) -> np.ndarray:
@@ -787,6 +816,10 @@ class AVLRequest:
         phi-theory zero-lift direction (see :func:`analyse_avl`); the states
         are then about the body (thrust-axis) frame and are rotated into the
         wing's axes before AVL runs them. False: body and wing axes coincide.
+    max_trim : float
+        Largest symmetric elevon deflection [rad] a trimmed point may need (the
+        elevon limit): points beyond it are not trimmed conditions of the real
+        vehicle and cannot be its operating point.
     """
 
     geometry: WingGeometry
@@ -798,6 +831,7 @@ class AVLRequest:
     validation_states: np.ndarray
     fault: str | None = None
     align_thrust: bool = True
+    max_trim: float = math.radians(15.0)
 
 
 #: Faults :func:`inject_fault` can simulate inside the worker (test-only hook).
@@ -886,11 +920,24 @@ def analyse_avl(request: AVLRequest) -> dict:
     wing.set_geometry(request.geometry, request.drag)
     inject_fault(request.fault)
     t1 = time.perf_counter()
-    pts = [wing.trim(c) for c in request.cl_grid]
-    zero = next((p for c, p in zip(request.cl_grid, pts) if c == 0.0), None) or wing.trim(0.0)
+    pts, cls = [], []
+    for c in request.cl_grid:
+        try:
+            pts.append(wing.trim(c))
+            cls.append(c)
+        except AVLError:
+            continue  # AVL cannot trim the wing at this lift coefficient: not on its polar
+    zero = next((p for c, p in zip(cls, pts) if c == 0.0), None) or wing.trim(0.0)
     cl = np.array([p.CL for p in pts])
     cd = np.array([p.CD for p in pts])
-    cl_star = _max_lift_to_drag(cl, cd)
+    trimmable = np.array([abs(p.sym) <= request.max_trim for p in pts])
+    if trimmable.sum() < 3:
+        sym = ", ".join(f"{math.degrees(p.sym):.1f}" for p in pts)
+        raise AVLError(
+            f"the wing cannot be trimmed within +-{math.degrees(request.max_trim):.0f} deg of "
+            f"elevon at 3 lift coefficients of the polar (trim deflections {sym} deg at C_L "
+            f"{', '.join(f'{c:g}' for c in cls)}): no operating point in trimmed flight")
+    cl_star = _max_lift_to_drag(cl[trimmable], cd[trimmable])
     op = wing.trim(cl_star)
     incidence = (op.alpha - op.CL / zero.CL_alpha) if request.align_thrust else 0.0
     t2 = time.perf_counter()

@@ -45,11 +45,14 @@ The emulator is the paper's high-fidelity environment F_HF(xi, u | d, eps)
   sensor noise), drawn with common random numbers: the realisation of sample
   ``s`` of mission ``m`` depends only on ``(seed, m, s)``, never on the design,
   the gains or the mission duration.
-* **Crash detection** (:class:`CrashBounds`): a non-finite state, a ground
-  strike (z < -0.5 m), an attitude departure from the reference (> 90 deg), a
-  body rate beyond 20 rad/s or a position error beyond 20 m ends that flight as
-  failed; a failed flight rides on as a harmless ghost on the reference, its
-  integrals reported as NaN.
+* **Crash detection** (:class:`CrashBounds`; the reasons for each bound are in
+  :mod:`~daimyo_mdao.components.failures`): a non-finite state, a ground
+  strike (below ``ground_z``; none in the paper's missions), an attitude
+  departure from the reference (> 90 deg), a body rate beyond 20 rad/s or a
+  position error beyond 20 m ends that flight as
+  failed; a failed flight rides on as a harmless ghost on the reference (so the
+  arrays keep their shape), its integrals reported as NaN and its recorded
+  trajectory ending at the crash (NaN after the crash sample).
 * **Per-flight integrals**: the thrust integral ``int (T1 + T2) dt`` of the
   applied inputs (exact for the piecewise-linear hold), the squared state
   error and the squared input rate of l_FCP, tracking statistics.
@@ -80,6 +83,7 @@ from daimyo_mdao.components.attitude import (
     rotation_angle,
     rotation_error,
 )
+from daimyo_mdao.components.constants import DELTA_MAX, RHO, T_MAX, T_MIN, G  # noqa: F401
 from daimyo_mdao.components.disturbances import (  # noqa: F401  (re-exported)
     Disturbances,
     DisturbanceSamples,
@@ -96,14 +100,6 @@ from daimyo_mdao.components.references import (  # noqa: F401  (re-exported)
 )
 from daimyo_mdao.errors import BadInputError
 
-#: Gravitational acceleration [m/s^2] (DESIGN.md).
-G = 9.81
-#: Air density [kg/m^3] (DESIGN.md).
-RHO = 1.225
-#: Thrust limits per propeller [N] (paper Table of variables).
-T_MIN, T_MAX = 0.0, 25.0
-#: Elevon deflection limit [rad] (15 deg; the printed +15 for delta_min is a misprint).
-DELTA_MAX = math.radians(15.0)
 #: Lower and upper input limits, u = (T1, T2, delta1, delta2).
 U_LOWER = np.array([T_MIN, T_MIN, -DELTA_MAX, -DELTA_MAX])
 U_UPPER = np.array([T_MAX, T_MAX, DELTA_MAX, DELTA_MAX])
@@ -267,8 +263,14 @@ class CrashBounds:
     Parameters
     ----------
     ground_z : float
-        Ground strike below this altitude [m]; the ground is at ``z = 0`` and
-        0.5 m leaves room for the initial-state scatter at take-off.
+        Ground strike below this altitude [m]; ``-inf`` (default): no ground. The
+        paper's four missions are manoeuvres in their own frames whose ``z = 0`` is
+        not the ground: the take-off ends in level flight at 27 m/s at ``z = 0``,
+        the landing starts there in level flight and climbs 18 m to the hover
+        point, so a ground at ``z = 0`` would call a few decimetres of sink in
+        level flight a crash (it did: landing flights failed 0.6 s after their
+        start, 1 m below the start altitude). Set it for missions flown over a
+        known ground; the position error bound catches a dive in the others.
     max_attitude_error : float
         Departure: geodesic angle between flown and reference attitude [rad]
         (90 deg: the wing no longer produces lift in the intended direction).
@@ -284,7 +286,7 @@ class CrashBounds:
         danger, which a tighter bound would count as a crash.
     """
 
-    ground_z: float = -0.5
+    ground_z: float = -math.inf
     max_attitude_error: float = math.radians(90.0)
     max_rate: float = 20.0
     max_position_error: float = 20.0
@@ -409,7 +411,10 @@ class FlightResult:
     xi, u : list of ndarray
         Per mission, flown states ``(S, G, K_m + 1, 12)`` (Euler angles on the
         reference's branch) and applied inputs ``(S, G, K_m + 1, 4)`` (only with
-        ``record=True``).
+        ``record=True``); a crashed flight's rows after its crash sample are NaN.
+    v_air : list of ndarray
+        Per mission, the air-relative velocity in the body frame ``(S, G, K_m + 1, 3)``
+        (wind and gusts included; only with ``record=True``).
     n_flight_steps : int
         Control periods simulated (flights x steps), for speed figures.
     """
@@ -429,6 +434,7 @@ class FlightResult:
     t: list = field(default_factory=list)
     xi: list = field(default_factory=list)
     u: list = field(default_factory=list)
+    v_air: list = field(default_factory=list)
 
     @property
     def all_success(self) -> bool:
@@ -665,17 +671,18 @@ class Emulator:
                   "rms_position_error", "max_position_error", "rms_attitude_error",
                   "max_attitude_error", "final_position_error"):
             res[k] = np.where(success, res[k], np.nan)
-        t_list, xi_list, u_list = [], [], []
+        t_list, xi_list, u_list, va_list = [], [], [], []
         if record:
-            xi_all, u_all = out["xi"][order], out["u"][order]
+            xi_all, u_all, va_all = out["xi"][order], out["u"][order], out["v_air"][order]
             for m in range(n_m):
                 km = int(grid.n_steps[m])
                 sel = slice(m * n_s * n_g, (m + 1) * n_s * n_g)
                 t_list.append(np.minimum(np.arange(km + 1) * dt, grid.durations[m]))
                 xi_list.append(xi_all[sel, : km + 1].reshape(n_s, n_g, km + 1, 12))
                 u_list.append(u_all[sel, : km + 1].reshape(n_s, n_g, km + 1, 4))
+                va_list.append(va_all[sel, : km + 1].reshape(n_s, n_g, km + 1, 3))
         return FlightResult(success=success, **res, n_flight_steps=int(steps.sum()),
-                            t=t_list, xi=xi_list, u=u_list)
+                            t=t_list, xi=xi_list, u=u_list, v_air=va_list)
 
     # ----------------------------------------------------------------------------------
     def _solve_ivp_period(self, x: np.ndarray, u0: np.ndarray, du: np.ndarray, g0: np.ndarray,
@@ -744,6 +751,7 @@ class Emulator:
         if record:
             rec_xi = np.full((k_max + 1, 12, n), np.nan)
             rec_u = np.full((k_max + 1, 4, n), np.nan)
+            rec_va = np.full((k_max + 1, 3, n), np.nan)
 
         for k in range(k_max + 1):
             na = int(n_alive_k[k])          # flights whose sample k is inside the mission
@@ -769,6 +777,21 @@ class Emulator:
             bad = np.where(xs[2] < bounds.ground_z, 2, bad)
             bad = np.where(finite, bad, 1)
             new_fail = (bad > 0) & alive[:na]
+            if record:
+                # the record ends at the crash: the crash sample holds the true state,
+                # later samples of a crashed flight are NaN (never the ghost below)
+                near = ref.q
+                xi_k = np.concatenate([xs[0:3], euler_from_rotation(R, near), xs[7:13]], axis=0)
+                gone = ~alive[:na]
+                xi_k[:, gone] = np.nan
+                rec_xi[k, :, :na] = xi_k
+                u_k = u_prev[:, :na].copy()
+                u_k[:, gone] = np.nan
+                rec_u[k, :, :na] = u_k
+                va = xs[7:10] - plant.wind[:, :na] - ds.gust[k][:, pair[:na]]
+                va_loc = np.einsum("ijn,in->jn", R, va)          # R^T v_air: body frame
+                va_loc[:, gone] = np.nan
+                rec_va[k, :, :na] = va_loc
             if np.any(new_fail):
                 idx = np.nonzero(new_fail)[0]
                 alive[idx] = False
@@ -794,11 +817,6 @@ class Emulator:
                 wprev = weights[k - 1, :na]
                 serr[:na] += 0.5 * dt * wprev * (e2_prev[:na] + e2)
             e2_prev[:na] = e2
-            if record:
-                near = ref.q
-                rec_xi[k, :, :na] = np.concatenate(
-                    [xs[0:3], euler_from_rotation(R, near), xs[7:13]], axis=0)
-                rec_u[k, :, :na] = u_prev[:, :na]
             nk = int(n_active[k])          # flights that still fly period k
             if nk == 0:
                 break
@@ -866,7 +884,8 @@ class Emulator:
             "rms_attitude_error": np.sqrt(att2 / n_samp),
             "max_attitude_error": att_max,
             "final_position_error": pos_final,
-            **({"xi": np.moveaxis(rec_xi, 2, 0), "u": np.moveaxis(rec_u, 2, 0)} if record else {}),
+            **({"xi": np.moveaxis(rec_xi, 2, 0), "u": np.moveaxis(rec_u, 2, 0),
+                "v_air": np.moveaxis(rec_va, 2, 0)} if record else {}),
         }
 
 

@@ -1206,7 +1206,7 @@ def solve_mission(mission: MissionSpec | str, coeffs: LFCoefficients) -> Referen
 
 
 def lf_coefficients_for_design(
-    design: dict[str, float], mass_model: str = "paper"
+    design: dict[str, float], mass_model: str = "physical"
 ) -> LFCoefficients:
     """Low-fidelity coefficients of a design from the project's geometry and aero blocks.
 

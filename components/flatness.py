@@ -46,11 +46,9 @@ from typing import Any, Mapping
 import casadi as ca
 import numpy as np
 
+from daimyo_mdao.components.constants import G
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.resources import paper_tables
-
-#: Gravitational acceleration [m/s^2] (DESIGN.md).
-G: float = 9.81
 
 #: Order of the coefficient vector used by the CasADi functions.
 COEFF_NAMES: tuple[str, ...] = (

@@ -22,18 +22,24 @@ the withheld designs, to four digits; tolerances in ``tests/components``):
 
 Two inertia conventions:
 
-``mass_model="paper"`` (default)
-    As printed in the paper: foam only, one half wing, a line mass at 0.4 c:
+``mass_model="paper"``
+    As printed in the paper (it reproduces the Table of variables): foam only,
+    one half wing, a line mass at 0.4 c:
     ``I_xx = rho k_A int_0^y_tip c^2 y^2 dy``,
     ``I_yy = rho k_A int_0^y_tip c^2 (x_le + 0.4 c - x_cog)^2 dy``,
     ``I_zz = I_xx + I_yy``, products zero.
-``mass_model="physical"``
-    Both halves of foam including the leading-edge height ``z_le(y)`` and the
-    chordwise spread of each section (radius of gyration squared
-    ``0.073 c^2`` about the section centroid at 0.4 c, the value of a
-    four-digit thickness distribution), avionics as a point mass at the cog
-    and each propulsion unit as a point mass at its station
-    ``(x_cog - lT_x, +-lT_y, z_le(mid))``; ``I_xz`` from the z offsets.
+``mass_model="physical"`` (default: what the architecture designs and flies)
+    The vehicle the reality emulator is meant to mimic: both halves of foam
+    including the leading-edge height ``z_le(y)`` and the chordwise spread of
+    each section (radius of gyration squared ``0.073 c^2`` about the section
+    centroid at 0.4 c, the value of a four-digit thickness distribution),
+    avionics as a point mass at the cog and each propulsion unit as a point
+    mass at its station
+    ``(x_cog - lT_x, +-lT_y, z_le(mid))``; ``I_xz`` from the z offsets. For the
+    baseline it gives 4.5 times the paper's roll and 7 times its pitch inertia
+    (0.111 and 0.028 kg m^2 against 0.0246 and 0.0039): the paper's inertias are
+    those of one foam half wing without its chordwise extent and without the
+    1 kg of avionics and propulsion. The mass and the cog are the same in both.
 
 All integrands are polynomials of degree <= 4 in y on each panel, so a 3-point
 Gauss-Legendre rule per panel is exact; the expressions are built once in
@@ -209,7 +215,7 @@ def _unpack(flat: np.ndarray) -> dict[str, float | np.ndarray]:
 
 
 def geometry_and_mass(
-    design: Mapping[str, float], mass_model: str = "paper", check_bounds: bool = True
+    design: Mapping[str, float], mass_model: str = "physical", check_bounds: bool = True
 ) -> dict[str, float | np.ndarray]:
     """Compute planform, mass, cog, inertia and lever arms of a design.
 
@@ -258,7 +264,7 @@ class GeometryMassComp(om.ExplicitComponent):
     def initialize(self):
         """Declare options."""
         self.options.declare(
-            "mass_model", default="paper", values=MASS_MODELS,
+            "mass_model", default="physical", values=MASS_MODELS,
             desc="Inertia convention: the paper's printed one or a physically complete one",
         )
         self.options.declare(

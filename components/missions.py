@@ -39,17 +39,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
-from daimyo_mdao.components.flatness import G
+from daimyo_mdao.components.constants import DELTA_MAX, T_MAX, T_MIN, G  # noqa: F401
 from daimyo_mdao.errors import BadInputError
 
 #: Mission names in the order the paper lists them.
 MISSION_NAMES: tuple[str, ...] = ("cruise", "turn", "takeoff", "landing")
 
-#: Input limits of the paper (Table of variables): thrust per propeller [N].
-T_MIN: float = 0.0
-T_MAX: float = 25.0
-#: Elevon deflection limit [rad] (+-15 deg; the printed +15 for delta_min is a misprint).
-DELTA_MAX: float = math.radians(15.0)
 
 
 @dataclass(frozen=True)

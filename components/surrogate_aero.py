@@ -35,7 +35,8 @@ class KrigingAeroModel:
     surrogates : AeroSurrogates
         The design's surrogates (``aero_avl.AeroSurrogates``): six models of
         the body-axis coefficients ``CX CY CZ Cl Cm Cn`` (DESIGN.md axes) over
-        the features ``v/|v|, delta1, delta2, p b/2V, q c/2V, r b/2V``.
+        the features ``v/|v|, (delta1 + delta2) / 2, (delta1 - delta2) / 2, p b/2V, q c/2V,
+        r b/2V`` (``avl_model.FEATURE_NAMES``).
     rho : float
         Air density [kg/m^3].
     """
@@ -112,7 +113,8 @@ class KrigingAeroModel:
         feat[0] = np.where(moving, vx * inv, 1.0)
         feat[1] = vy * inv
         feat[2] = vz * inv
-        feat[3:5] = delta
+        feat[3] = 0.5 * (delta[0] + delta[1])
+        feat[4] = 0.5 * (delta[0] - delta[1])
         half = 0.5 * inv
         feat[5] = omega_local[0] * (self._b * half)
         feat[6] = omega_local[1] * (self._c * half)

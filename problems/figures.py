@@ -68,6 +68,11 @@ def plot_flights(refs: list, result, path: Path, title: str = "", also_pdf: bool
                     hi = np.nanmax(data[ok, :, col], axis=0) * scale
                     ax[r].fill_between(t, lo, hi, color=colors[i], alpha=0.2, lw=0)
                 ax[r].plot(t, data[0, :, col] * scale, color=colors[i], lw=1.2, label=lab)
+                if not ok[0]:  # a crashed flight's record ends at the crash: mark it there
+                    last = np.nonzero(np.isfinite(data[0, :, col]))[0]
+                    if last.size:
+                        ax[r].plot(t[last[-1]], data[0, last[-1], col] * scale, "x",
+                                   color=colors[i], ms=7, mew=2)
                 # flown Euler angles are reported on the reference's (continuous) branch
                 ref_col = ref_data[:, col]
                 if not is_input and col in (3, 4, 5):
@@ -78,7 +83,8 @@ def plot_flights(refs: list, result, path: Path, title: str = "", also_pdf: bool
         for lim in (-DELTA_MAX, DELTA_MAX):
             ax[4].axhline(lim * deg, color="k", lw=0.6, ls=":")
         n_ok = int(np.sum(ok))
-        ax[0].set_title(f"{ref.mission} ({n_ok}/{ok.size} flew)", fontsize=10)
+        crash = "" if ok[0] else f", sample 0 crashed at {result.crash_time[j, 0, 0]:.2f} s"
+        ax[0].set_title(f"{ref.mission} ({n_ok}/{ok.size} flew{crash})", fontsize=10)
         ax[4].set_xlabel("t [s]")
         if j == 0:
             for a, lab in zip(ax, ("position [m]", "attitude [deg]", "body rates [deg/s]",

@@ -67,6 +67,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="BO iterations of the tuning (default: TuningSettings)")
     p.add_argument("--save", metavar="DIR", default=None,
                    help="write DIR/<mission>.csv of the flown runs (sample column first)")
+    p.add_argument("--explain", action="store_true",
+                   help="describe every failed flight: criterion, time, airspeed, angle of "
+                        "attack and sideslip, elevon and thrust saturation, DoE box (the "
+                        "failure taxonomy; JSON key 'failures' with --json)")
     p.add_argument("--plot", metavar="FILE", default=None,
                    help="write the results figure: reference (dashed) against flown (solid), "
                         "with the Monte Carlo spread")
@@ -115,12 +119,16 @@ def mission_records(names, result) -> dict[str, dict[str, Any]]:
 
 
 def write_csv(result, m: int, path: Path) -> None:
-    """Write the flown runs of mission ``m`` (all samples) as :data:`CSV_COLUMNS`."""
+    """Write the flown runs of mission ``m`` (all samples) as :data:`CSV_COLUMNS`.
+
+    A crashed flight's rows end at its crash (the emulator records nothing after it).
+    """
     t = result.t[m]
     blocks = []
     xi, u = result.xi[m], result.u[m]
     for s in range(xi.shape[0]):
-        blocks.append(np.column_stack([np.full(t.size, s), t, xi[s, 0], u[s, 0]]))
+        flown = np.all(np.isfinite(xi[s, 0]), axis=1)
+        blocks.append(np.column_stack([np.full(t.size, s), t, xi[s, 0], u[s, 0]])[flown])
     np.savetxt(path, np.vstack(blocks), delimiter=",", header=",".join(CSV_COLUMNS),
                comments="", fmt="%.10g")
 
@@ -220,12 +228,21 @@ def run(args: argparse.Namespace) -> int:
     if plot_path is not None:
         written = plot_flights(refs, res, plot_path, title=f"{args.design}")
         progress(f"fly: wrote {written}")
+    failures = None
+    if args.explain:
+        from daimyo_mdao.components.failures import explain_failures
+
+        b, c = (surr.b, surr.c) if surr is not None else (float(geom["b"]), float(geom["c"]))
+        failures = explain_failures(res, names, b, c)
     record = {"missions": missions, "mean": mean, "variance": var,
               "gains": {n: float(gains[n]) for n in GAIN_NAMES}, "success": res.all_success,
               "samples": n_samples, "seed": args.seed,
               "disturbances": not args.no_disturbances, "aero": args.aero}
     if tuning_info is not None:
         record["tuning"] = tuning_info
+    if failures is not None:
+        record["static_margin"] = float(aero.details["static_margin"])
+        record["failures"] = [f.to_dict() for f in failures]
     if args.json:
         print_json(record)
     else:
@@ -245,4 +262,14 @@ def run(args: argparse.Namespace) -> int:
               f"{'-' if mean is None else f'{mean:.3f}'} N s, variance "
               f"{'-' if var is None else f'{var:.4f}'} (N s)^2")
         print("  gains: " + ", ".join(f"{n}={gains[n]:.4g}" for n in GAIN_NAMES))
+        if failures is not None:
+            from daimyo_mdao.components.failures import format_failures
+
+            d = aero.details
+            print(f"  static margin {100 * d['static_margin']:.1f} % of c (neutral point "
+                  f"{d['neutral_point']:.3f} m, cog {float(geom['x_cog']):.3f} m), trim "
+                  f"elevon {math.degrees(aero.delta_star):.1f} deg")
+            if failures:
+                print(f"failed flights ({len(failures)}):")
+                print(format_failures(failures))
     return 0 if res.all_success else 1

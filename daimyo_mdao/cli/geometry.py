@@ -14,8 +14,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("geometry", help="geometry, mass and inertia of one design")
     add_design_option(p)
     add_json_option(p)
-    p.add_argument("--mass-model", choices=("paper", "physical"), default="paper",
-                   help="inertia convention (default: the paper's)")
+    p.add_argument("--mass-model", choices=("paper", "physical"), default="physical",
+                   help="inertia convention: physical (default; what the architecture flies) "
+                        "or paper (the inertias printed in the paper's table)")
     p.set_defaults(run=run)
 
 

@@ -40,6 +40,7 @@ __all__ = [
     "predict",
     "predict_many",
     "stack",
+    "symmetrized",
     "unstack",
 ]
 
@@ -152,6 +153,62 @@ def predict(model: KrigingArrays, x: np.ndarray) -> np.ndarray:
     y = _basis(xn, model.trend) @ model.beta + r @ model.gamma
     out = model.y_offset + model.y_scale * y
     return out[0] if single else out
+
+
+def symmetrized(model: KrigingArrays, signs: np.ndarray, parity: int) -> KrigingArrays:
+    r"""Return the exactly even or odd part of a model under a reflection of its inputs.
+
+    With the reflection ``M x = signs * x`` (each input kept or negated), the result
+    predicts
+
+    .. math:: \hat y_s(x) = \tfrac12 \left( \hat y(x) + p\, \hat y(M x) \right),
+              \qquad p = \pm 1,
+
+    which is even (``p = 1``) or odd (``p = -1``) under ``M`` to round-off, and equals
+    the model wherever the model already has that symmetry. It is again a kriging
+    predictor of the same kernel and trend, on the training points and their mirror
+    images (twice as many) with halved weights, so every predictor of this module
+    evaluates it. Used for quantities that a symmetric system makes exactly even or
+    odd (an airframe's side force, roll and yaw moment under the mirror image).
+
+    Parameters
+    ----------
+    model : KrigingArrays
+        The model fitted on the original data.
+    signs : ndarray, shape (d,)
+        ``+1`` for inputs kept, ``-1`` for inputs negated by the reflection.
+    parity : {1, -1}
+        Even or odd part.
+
+    Returns
+    -------
+    KrigingArrays
+        The symmetric model (``2 n`` training points).
+    """
+    m = np.asarray(signs, float).ravel()
+    if m.shape != (model.dim,) or not np.all(np.abs(m) == 1.0):
+        raise ValueError(f"signs must hold {model.dim} entries of +1 or -1")
+    if parity not in (1, -1):
+        raise ValueError("parity must be 1 (even part) or -1 (odd part)")
+    o, sc = np.asarray(model.x_offset, float), np.asarray(model.x_scale, float)
+    # normalised image of M x: m x~ + (m - 1) o / sc; the kernel of M x against t_i is the
+    # kernel of x against t'_i = m (t_i - (m - 1) o / sc)
+    shift = (m - 1.0) * o / sc
+    mirrored = m * (np.asarray(model.x_train, float) - shift)
+    beta = np.asarray(model.beta, float)
+    if model.trend == "linear":
+        b0 = 0.5 * (beta[0] + parity * (beta[0] + float(beta[1:] @ shift)))
+        beta = np.concatenate([[b0], 0.5 * beta[1:] * (1.0 + parity * m)])
+    else:
+        beta = 0.5 * (1.0 + parity) * beta
+    gamma = 0.5 * np.asarray(model.gamma, float)
+    return KrigingArrays(
+        x_train=np.concatenate([model.x_train, mirrored]), x_offset=o.copy(), x_scale=sc.copy(),
+        theta=np.asarray(model.theta, float).copy(), beta=beta,
+        gamma=np.concatenate([gamma, parity * gamma]),
+        y_offset=0.5 * (1.0 + parity) * float(model.y_offset), y_scale=float(model.y_scale),
+        trend=model.trend,
+    )
 
 
 @dataclass(frozen=True)

@@ -19,17 +19,22 @@ from daimyo_mdao.components.aero_avl import (
     analyse_wing,
     call_avl,
     hf_force_torque,
+    sample_states,
     surrogates_from_outputs,
     train_surrogates,
 )
 from daimyo_mdao.components.avl_model import (
     AVL_COEFFICIENTS,
+    MIRROR_COEFFICIENTS,
+    MIRROR_FEATURES,
     AVLWing,
     Paneling,
     ProfileDrag,
     WingGeometry,
     avl_to_body,
     load_airfoil,
+    mirror_coefficients,
+    mirror_states,
     operating_points_avl,
     run_states_avl,
     state_to_avl,
@@ -212,27 +217,62 @@ def test_body_rates_are_given_to_avl_in_stability_axes(baseline_wing):
 # ------------------------------------------------------------------- surrogates
 def test_surrogates_validate_and_interpolate(baseline):
     surr = baseline.surrogates
-    assert surr.n_train == 100
-    assert np.all(surr.validation_error < 0.10)  # measured 0.7-3.4 % on 50 fresh states
+    assert surr.n_train == 200  # the 100 DoE states and their mirror images
+    assert np.all(surr.validation_error < 0.10)  # measured 0.5-2.9 % on 50 fresh states
+    coeffs = baseline.doe["coefficients"]
     pred = surr.coefficients(baseline.doe["features"])
-    np.testing.assert_allclose(pred, baseline.doe["coefficients"], atol=1e-6)
+    # the symmetric part of an interpolator interpolates a symmetric truth up to the
+    # fit's own asymmetry (measured: below 1 % of each coefficient's range)
+    np.testing.assert_array_less(np.abs(pred - coeffs).max(axis=0), 0.02 * np.ptp(coeffs, axis=0))
+    raw = train_surrogates(baseline.doe["features"], coeffs,
+                           AeroOptions(symmetric=False), (0.315, 1.0, 0.315))
+    assert raw.n_train == 100
+    np.testing.assert_allclose(raw.coefficients(baseline.doe["features"]), coeffs, atol=1e-6)
+
+
+def test_surrogates_are_exactly_mirror_symmetric(baseline):
+    surr = baseline.surrogates
+    states = baseline.doe["validation_states"]
+    x, xm = states_to_features(states), states_to_features(mirror_states(states))
+    np.testing.assert_allclose(features_mirror := MIRROR_FEATURES * x, xm, atol=1e-15)
+    c, cm = surr.coefficients(x), surr.coefficients(features_mirror)
+    np.testing.assert_allclose(cm, mirror_coefficients(c), atol=1e-8)
+    # symmetric flight (no sideslip, roll or yaw rate, equal elevons): no side force,
+    # roll or yaw moment; AVL agrees (its own mirror symmetry, to round-off)
+    sym = states.copy()
+    sym[:, [1, 4, 6]] = 0.0
+    sym[:, 3] = sym[:, 2]
+    lateral = surr.coefficients(states_to_features(sym))[:, [1, 3, 5]]
+    assert np.max(np.abs(lateral)) < 1e-8  # round-off of the kriging sums
+
+
+def test_avl_itself_is_mirror_symmetric(baseline_wing):
+    # the premise of the symmetric export: AVL's answer at the mirror image of a state is
+    # the mirror image of its answer (side force, roll and yaw flip sign)
+    states = sample_states(6, AeroOptions().ranges, seed=5)
+    run = lambda s: avl_to_body(run_states_avl(baseline_wing, Paneling(), load_airfoil(),  # noqa: E731
+                                               ProfileDrag(), s))
+    c, cm = run(states), run(mirror_states(states))
+    np.testing.assert_allclose(cm, mirror_coefficients(c), atol=1e-9 * np.abs(c).max())
 
 
 def test_exported_surrogates_equal_smt(baseline):
-    opts = AeroOptions()
-    surr, smt_models = train_surrogates(baseline.doe["features"], baseline.doe["coefficients"],
-                                        opts, (0.315, 1.0, 0.315), return_smt=True)
     x = baseline.doe["validation_features"]
     x = np.vstack([x, 2.0 * x])  # inside and far outside the DoE
-    for j, sm in enumerate(smt_models):
-        ref = sm.predict_values(x).ravel()
-        got = predict(surr.models[j], x)
-        scale = np.maximum(np.abs(ref), np.ptp(ref))
-        assert np.max(np.abs(got - ref) / scale) < 1e-8, AVL_COEFFICIENTS[j]
-    got_all = surr.coefficients(x)
-    for j, sm in enumerate(smt_models):
-        ref = sm.predict_values(x).ravel()
-        assert np.max(np.abs(got_all[:, j] - ref)) < 1e-8 * np.ptp(ref)
+    for opts in (AeroOptions(symmetric=False), AeroOptions()):
+        surr, smt_models = train_surrogates(baseline.doe["features"],
+                                            baseline.doe["coefficients"], opts,
+                                            (0.315, 1.0, 0.315), return_smt=True)
+        got_all = surr.coefficients(x)
+        for j, sm in enumerate(smt_models):
+            ref = sm.predict_values(x).ravel()
+            if opts.symmetric:  # the exported model is the exact even or odd part
+                ref = 0.5 * (ref + MIRROR_COEFFICIENTS[j]
+                             * sm.predict_values(MIRROR_FEATURES * x).ravel())
+            got = predict(surr.models[j], x)
+            scale = np.maximum(np.abs(ref), np.ptp(ref))
+            assert np.max(np.abs(got - ref) / scale) < 1e-8, AVL_COEFFICIENTS[j]
+            assert np.max(np.abs(got_all[:, j] - ref)) < 1e-8 * np.ptp(ref)
 
 
 def test_hf_force_torque_at_the_operating_point(baseline):
@@ -357,7 +397,7 @@ def test_avl_aero_comp_runs_as_a_subproblem():
     outer.run_model()
     ref = aero_analysis(design, FAST)
     assert outer.get_val("K_L")[0] == pytest.approx(ref.K_L, rel=1e-9)
-    assert outer.get_val("gamma_surr").shape == (6, FAST.n_doe)
+    assert outer.get_val("gamma_surr").shape == (6, FAST.n_train)
     outer.set_val("y_fus", 0.5)  # zero-width outer panel: the design fails, loudly
     with pytest.raises(om.AnalysisError):
         outer.run_model()
@@ -382,7 +422,7 @@ def test_cli_json_keys_and_design1_K_L(capsys):
     data = json.loads(out)
     assert set(data) == set(SCALAR_OUTPUTS) | {"surrogates"}
     assert set(data["surrogates"]) == set(AVL_COEFFICIENTS)
-    assert all(v["n_train"] == 100 for v in data["surrogates"].values())
+    assert all(v["n_train"] == 200 for v in data["surrogates"].values())
     assert data["K_L"] == pytest.approx(PAPER["design1"]["K_L"], rel=0.05)
     # angles in degrees, as the paper's table
     assert 1.0 < data["alpha_star"] < 15.0

@@ -236,14 +236,26 @@ def test_crash_detection_reasons():
     air = Airframe(m=2.0, inertia=np.diag([0.02, 0.02, 0.03]), lT_y=0.35)
     hover = 2.0 * G
 
-    def fly(ref, u, aero=ZeroAero()):
-        em = Emulator(aero, air, ConstantCommand(u), Disturbances.none())
-        return em.fly([ref], PAPER_GAINS)
+    def fly(ref, u, aero=ZeroAero(), bounds=None, record=False):
+        em = Emulator(aero, air, ConstantCommand(u), Disturbances.none(), bounds=bounds)
+        return em.fly([ref], PAPER_GAINS, record=record)
 
     low = hover_reference(T=2.0, z=1.0, thrust=hover)
     high = hover_reference(T=2.0, z=100.0, thrust=hover)
-    r = fly(low, [0.0, 0.0, 0.0, 0.0])
+    r = fly(low, [0.0, 0.0, 0.0, 0.0], bounds=CrashBounds(ground_z=-0.5))
     assert r.crash_reason[0, 0, 0] == 2 and not r.all_success
+    # the paper's missions have no ground (their z = 0 is a mission frame's origin): the
+    # same fall is lost only by the position bound
+    assert CrashBounds().ground_z == -math.inf
+    r = fly(hover_reference(T=3.0, z=1.0, thrust=hover), [0.0, 0.0, 0.0, 0.0], record=True)
+    assert r.crash_reason[0, 0, 0] == 5
+    # the record ends at the crash: the crash sample is the true state, NaN after it
+    k = int(round(r.crash_time[0, 0, 0] / 0.01))
+    z = r.xi[0][0, 0, :, 2]
+    assert np.all(np.isfinite(z[: k + 1])) and np.all(np.isnan(z[k + 1:]))
+    # free fall, less the hover thrust that the first-order hold ramps out over 10 ms
+    assert z[k] == pytest.approx(1.0 - 0.5 * G * (k * 0.01) ** 2, abs=0.15)
+    assert np.all(np.isnan(r.u[0][0, 0, k + 1:])) and np.all(np.isnan(r.v_air[0][0, 0, k + 1:]))
     # free fall to the position bound takes sqrt(2 * bound / g) (2.02 s for 20 m)
     high = hover_reference(T=3.0, z=100.0, thrust=hover)
     r = fly(high, [0.0, 0.0, 0.0, 0.0])

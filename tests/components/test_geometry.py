@@ -31,7 +31,7 @@ INERTIAS = ("I_xx", "I_yy", "I_zz")
 @pytest.mark.parametrize("name", ["baseline", "design1"])
 def test_paper_table_values(name):
     ref = paper_tables()["variables"][name]
-    res = geometry_and_mass(preset_design(name))
+    res = geometry_and_mass(preset_design(name), "paper")  # the paper's inertia convention
     assert res["m"] == pytest.approx(ref["m"], rel=5e-3)
     for k in LENGTHS:
         assert res[k] == pytest.approx(ref[k], abs=2e-4), k
@@ -63,7 +63,7 @@ def test_inertia_by_independent_quadrature():
     k = 100.0 * 0.1193
     ixx = k * np.trapezoid(c**2 * y**2, y)
     iyy = k * np.trapezoid(c**2 * (x + 0.4 * c - d["c_sym"] / 2) ** 2, y)
-    res = geometry_and_mass(d)
+    res = geometry_and_mass(d, "paper")
     assert res["I_xx"] == pytest.approx(ixx, rel=1e-6)
     assert res["I_yy"] == pytest.approx(iyy, rel=1e-6)
     assert res["I_zz"] == pytest.approx(ixx + iyy, rel=1e-6)
@@ -93,7 +93,7 @@ def test_physical_point_masses_by_hand():
     assert phys["I_xx"] == pytest.approx(ixx, rel=1e-6)
 
 
-def _problem(mass_model="paper", check_bounds=True):
+def _problem(mass_model="physical", check_bounds=True):
     p = om.Problem(reports=False)
     comp = GeometryMassComp(mass_model=mass_model, check_bounds=check_bounds)
     p.model.add_subsystem("geom", comp, promotes=["*"])
