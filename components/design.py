@@ -104,6 +104,16 @@ def preset_design(name: str) -> dict[str, float]:
     return {n: float(col[n]) for n in DESIGN_VARIABLE_NAMES}
 
 
+#: The project's gain set for the baseline: tuned in the reality emulator (HF surrogates,
+#: physical mass model, default disturbances; FCP of the paper budget, N = 16, seed 0).
+#: ``daimyo fly`` flies it by default and the tuning starts from it. The paper's printed
+#: gains (:func:`preset_gains`) were tuned in the paper's own emulator.
+TUNED_GAINS: dict[str, float] = dict(zip(GAIN_NAMES, (1294.0, 12.5, 2000.0, 0.51, 0.13, 0.0)))
+
+#: Names :func:`load_gains` accepts besides a file.
+GAIN_PRESETS: tuple[str, ...] = ("tuned", "paper", *PRESETS)
+
+
 def preset_gains(name: str) -> dict[str, float]:
     """Return the paper's printed gains of a preset (``baseline`` or ``design1``)."""
     if name not in PRESETS:
@@ -178,7 +188,8 @@ def load_gains(spec: str | Path) -> dict[str, float]:
     Parameters
     ----------
     spec : str or Path
-        ``baseline``/``paper`` (the paper's baseline gains), ``design1`` or a
+        ``tuned`` (:data:`TUNED_GAINS`, the project's set for the baseline),
+        ``baseline``/``paper`` (the paper's printed baseline gains), ``design1`` or a
         JSON file with ``kq_p kq_d kq_i kp_p kp_d kp_i``.
 
     Returns
@@ -186,7 +197,9 @@ def load_gains(spec: str | Path) -> dict[str, float]:
     dict
         The validated gains.
     """
-    if isinstance(spec, str) and spec in ("paper", *PRESETS):
+    if isinstance(spec, str) and spec == "tuned":
+        gains = dict(TUNED_GAINS)
+    elif isinstance(spec, str) and spec in ("paper", *PRESETS):
         gains = preset_gains("baseline" if spec == "paper" else spec)
     else:
         gains = _as_float_map(_read_json_object(Path(spec), "gains"), GAIN_NAMES, "gain")

@@ -49,7 +49,7 @@ from daimyo_mdao.components.controller import (
     ControllerSettings,
     trim_values,
 )
-from daimyo_mdao.components.design import GAIN_NAMES
+from daimyo_mdao.components.design import GAIN_NAMES, TUNED_GAINS
 from daimyo_mdao.components.emulator import (
     REFERENCE_KEYS,
     CrashBounds,
@@ -64,10 +64,10 @@ from daimyo_mdao.uncertainty import DEFAULT_SAMPLES, MonteCarloUPComp
 #: Weights of l_FCP (paper, Section "Inner loop control tuning").
 W4, W5 = 0.1, 1.0
 
-#: Gains tuned for the baseline in the HF emulator (N = 16, seed 0, 20 + 30 BO candidates):
+#: The project's gains tuned for the baseline (:data:`~daimyo_mdao.components.design.TUNED_GAINS`):
 #: the warm start of every tuning. A fixed, documented warm start rather than the previous
 #: design's gains keeps a run reproducible when it is resumed or evaluated in parallel.
-WARM_START_GAINS: tuple[float, ...] = (1294.0, 12.5, 2000.0, 0.51, 0.13, 0.0)
+WARM_START_GAINS: tuple[float, ...] = tuple(TUNED_GAINS[n] for n in GAIN_NAMES)
 #: Position loop at the paper's upper bound kp_p = 0.8 with damping and a light integral,
 #: the second warm start: of the six first Sobol designs of the quick budget it flies two
 #: under disturbances (4 samples, every mission) that :data:`WARM_START_GAINS` does not.

@@ -45,12 +45,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Fly the design's reference trajectories closed loop in the reality "
                     "emulator (HF aerodynamics, 100 Hz control with delay and first-order "
                     "hold, disturbances) over Monte Carlo samples.",
+        epilog="exit status: 0 every flight flew, 1 a flight (or the tuning, or an "
+               "analysis of the design) failed, 2 bad input (nothing written). "
+               "Example: daimyo fly --design baseline --samples 16 --explain",
     )
     add_design_option(p)
     add_json_option(p)
-    p.add_argument("--gains", default="paper", metavar="FILE|paper",
-                   help="JSON file with kq_p kq_d kq_i kp_p kp_d kp_i, or 'paper' for the "
-                        "paper's printed gains of the preset (baseline's for a design file)")
+    p.add_argument("--gains", default="tuned", metavar="tuned|paper|FILE",
+                   help="'tuned' (default): the project's gain set tuned for the baseline in "
+                        "this reality emulator; 'paper': the paper's printed gains of the "
+                        "preset (the baseline's for a design file); or a JSON file with "
+                        "kq_p kq_d kq_i kp_p kp_d kp_i")
     p.add_argument("--tune", action="store_true",
                    help="tune the gains first (FCP, Bayesian optimisation); --gains is unused")
     p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, metavar="N",
@@ -82,6 +87,7 @@ def _load_gains(spec: str, design_spec: str) -> dict[str, float]:
 
     if spec == "paper":
         return preset_gains(design_spec if design_spec in PRESETS else "baseline")
+    # "tuned" or a file
     return load_gains(spec)
 
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from daimyo_mdao.cli import main
+from daimyo_mdao.components.design import TUNED_GAINS
 
 MISSION_KEYS = {"success", "n_failed", "rms_position_error", "max_position_error",
                 "rms_attitude_error", "thrust_integral_mean", "thrust_integral_std"}
@@ -33,8 +34,8 @@ def test_plot_path_must_not_be_a_folder(tmp_path, capsys):
 def test_deterministic_baseline_flight(tmp_path, capsys):
     # the paper's trajectory-figure setting: no stochasticity, one flight per mission
     out = tmp_path / "runs"
-    argv = ["fly", "--design", "baseline", "--no-disturbances", "--json", "--save", str(out),
-            "--plot", str(tmp_path / "fig.png")]
+    argv = ["fly", "--design", "baseline", "--gains", "paper", "--no-disturbances", "--json",
+            "--save", str(out), "--plot", str(tmp_path / "fig.png")]
     rc = main(argv)
     captured = capsys.readouterr()
     rec = json.loads(captured.out)                      # exactly one JSON object on stdout
@@ -55,3 +56,20 @@ def test_deterministic_baseline_flight(tmp_path, capsys):
     data = np.loadtxt(out / "cruise.csv", delimiter=",", skiprows=1)
     assert np.all(data[:, 0] == 0) and data[0, 1] == 0.0
     assert np.all(np.diff(data[:, 1]) > 0)
+
+
+def test_a_first_flight_flies(capsys):
+    # what a newcomer types first: the project's tuned gains, 16 samples, disturbances
+    rc = main(["fly", "--design", "baseline", "--json"])
+    rec = json.loads(capsys.readouterr().out)
+    assert rec["samples"] == 16 and rec["disturbances"]
+    assert rec["gains"] == pytest.approx(dict(TUNED_GAINS))
+    assert rec["success"] and rc == 0, {m: v["n_failed"] for m, v in rec["missions"].items()}
+
+
+def test_help_documents_gain_sets_and_exit_codes(capsys):
+    with pytest.raises(SystemExit):
+        main(["fly", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "'tuned' (default)" in text and "'paper'" in text
+    assert "0 every flight flew, 1 a flight" in text and "2 bad input" in text
