@@ -32,12 +32,10 @@ import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from daimyo_mdao.components.aero_avl import (  # noqa: E402
-    AeroOptions,
-    aero_analysis,
-    validation_errors,
-)
-from daimyo_mdao.components.avl_model import AVL_COEFFICIENTS  # noqa: E402
+from daimyo_mdao.components.aero.analysis import aero_analysis  # noqa: E402
+from daimyo_mdao.components.aero.frames import AVL_COEFFICIENTS  # noqa: E402
+from daimyo_mdao.components.aero.options import AeroOptions  # noqa: E402
+from daimyo_mdao.components.aero.surrogates import validation_errors  # noqa: E402
 from daimyo_mdao.components.design import preset_design  # noqa: E402
 
 GOAL_S = 5.0

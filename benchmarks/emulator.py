@@ -108,10 +108,10 @@ def main(argv=None):
     measure("LF", LFAeroModel(coeffs), airframe, coeffs, refs, args.samples, args.gain_sets,
             args.baseline_flights)
     if args.hf:
-        from daimyo_mdao.components.aero_avl import aero_analysis
+        from daimyo_mdao.components.aero.analysis import aero_analysis
+        from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
         from daimyo_mdao.components.design import preset_design
         from daimyo_mdao.components.geometry import geometry_and_mass
-        from daimyo_mdao.components.surrogate_aero import KrigingAeroModel
 
         design = preset_design("baseline")
         aero = aero_analysis(design)

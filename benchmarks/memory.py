@@ -34,7 +34,9 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "RAYO
 import numpy as np  # noqa: E402
 import openmdao.api as om  # noqa: E402
 
-from daimyo_mdao.components.aero_avl import AeroOptions, AVLAeroComp, default_worker  # noqa: E402
+from daimyo_mdao.components.aero.analysis import default_worker  # noqa: E402
+from daimyo_mdao.components.aero.comp import AVLAeroComp  # noqa: E402
+from daimyo_mdao.components.aero.options import AeroOptions  # noqa: E402
 from daimyo_mdao.components.design import (  # noqa: E402
     DESIGN_VARIABLE_NAMES,
     DESIGN_VARIABLES,

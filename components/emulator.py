@@ -18,7 +18,7 @@ The emulator is the paper's high-fidelity environment F_HF(xi, u | d, eps)
   and the differential-thrust yaw moment ``lT_y (T2 - T1)``. The low-fidelity
   phi-theory law (:class:`LFAeroModel`) and the kriging surrogates of AVL
   (``aero_avl.AeroSurrogates``, or its fast evaluation
-  :class:`~daimyo_mdao.components.surrogate_aero.KrigingAeroModel`) plug in the
+  :class:`~daimyo_mdao.components.aero.kriging_model.KrigingAeroModel`) plug in the
   same way; a model may also offer ``force_torque_rows`` on ``(3, n)`` arrays,
   which the emulator then calls instead. ``v_local`` is the air-relative
   velocity in the body frame.
@@ -913,7 +913,7 @@ class EmulatorComp(om.ExplicitComponent):
     ``controller.CascadedController``); the flown vehicle's ``mass``, ``inertia``
     (3, 3) and ``lT_y``; with ``aero="hf"`` the surrogate arrays ``surr_<name>`` of
     shapes ``surrogate_shapes`` (``aero_avl.surrogate_array_shapes``), evaluated by
-    :class:`~daimyo_mdao.components.surrogate_aero.KrigingAeroModel`, with
+    :class:`~daimyo_mdao.components.aero.kriging_model.KrigingAeroModel`, with
     ``aero="lf"`` the phi-theory model of ``lf_coefficients`` itself.
 
     Outputs (missions x samples): ``thrust_integral``, ``state_error_integral``,
@@ -1059,8 +1059,8 @@ class EmulatorComp(om.ExplicitComponent):
         except BadInputError as exc:
             raise om.AnalysisError(f"{self.pathname}: {exc}") from None
         if self.options["aero"] == "hf":
-            from daimyo_mdao.components.aero_avl import AeroSurrogates
-            from daimyo_mdao.components.surrogate_aero import KrigingAeroModel
+            from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
+            from daimyo_mdao.components.aero.surrogates import AeroSurrogates
 
             keys = self.options["surrogate_shapes"]
             aero = KrigingAeroModel(

@@ -6,7 +6,8 @@ mission and sample, the crash criterion and time, and the state at the crash
 sample (airspeed, angle of attack and sideslip of the air-relative velocity in
 the body frame, the body rates), how long before it the elevons and the
 propellers sat on their limits, and whether the aerodynamic state lay inside
-the box the HF surrogates were trained in (:class:`~daimyo_mdao.components.aero_avl.StateRanges`;
+the box the HF surrogates were trained in
+(:class:`~daimyo_mdao.components.aero.options.StateRanges`;
 outside it the kriging models return to their linear trend fitted to AVL).
 
 The crash criteria (:class:`~daimyo_mdao.components.emulator.CrashBounds`) are
@@ -115,7 +116,8 @@ def explain_failures(result: Any, missions: Sequence[str], b: float, c: float,
     b, c : float
         Reference span and chord of the surrogates' nondimensional rates [m].
     ranges : StateRanges, optional
-        The surrogates' DoE box (default: :class:`~daimyo_mdao.components.aero_avl.StateRanges`).
+        The surrogates' DoE box (default:
+        :class:`~daimyo_mdao.components.aero.options.StateRanges`).
     window : float
         Time before the crash over which saturation is measured [s].
 
@@ -124,7 +126,7 @@ def explain_failures(result: Any, missions: Sequence[str], b: float, c: float,
     list of FlightFailure
         In mission, sample, gain-set order.
     """
-    from daimyo_mdao.components.aero_avl import StateRanges
+    from daimyo_mdao.components.aero.options import StateRanges
     from daimyo_mdao.components.emulator import CRASH_REASONS
 
     if not result.xi:

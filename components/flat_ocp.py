@@ -1212,7 +1212,7 @@ def lf_coefficients_for_design(
 
     Mass, inertia and ``lT_y`` come from
     :func:`daimyo_mdao.components.geometry.geometry_and_mass`, the ``K``'s from
-    :func:`daimyo_mdao.components.aero_avl.aero_analysis` (AVL, a few seconds).
+    :func:`daimyo_mdao.components.aero.analysis.aero_analysis` (AVL, a few seconds).
 
     Parameters
     ----------
@@ -1226,7 +1226,7 @@ def lf_coefficients_for_design(
     LFCoefficients
         Validated coefficients.
     """
-    from daimyo_mdao.components.aero_avl import aero_analysis
+    from daimyo_mdao.components.aero.analysis import aero_analysis
     from daimyo_mdao.components.geometry import geometry_and_mass
 
     geom = geometry_and_mass(design, mass_model=mass_model)

@@ -64,7 +64,8 @@ from typing import Any, Sequence
 import numpy as np
 import openmdao.api as om
 
-from daimyo_mdao.components.aero_avl import AeroOptions, AVLAeroComp
+from daimyo_mdao.components.aero.comp import AVLAeroComp
+from daimyo_mdao.components.aero.options import AeroOptions
 from daimyo_mdao.components.design import (
     DESIGN_VARIABLE_NAMES,
     DESIGN_VARIABLES,

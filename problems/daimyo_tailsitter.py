@@ -43,7 +43,9 @@ import numpy as np
 import openmdao.api as om
 
 from daimyo_mdao import mpi
-from daimyo_mdao.components.aero_avl import AeroOptions, AVLAeroComp, surrogate_array_shapes
+from daimyo_mdao.components.aero.comp import AVLAeroComp
+from daimyo_mdao.components.aero.options import AeroOptions
+from daimyo_mdao.components.aero.surrogates import surrogate_array_shapes
 from daimyo_mdao.components.controller import TRIM_INPUTS
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES, GAIN_NAMES
 from daimyo_mdao.components.emulator import REFERENCE_KEYS, Disturbances, EmulatorComp

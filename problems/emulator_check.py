@@ -116,7 +116,8 @@ def design_models(design: Mapping[str, float], budget: Budget, seed: int = 0,
         ``stage="aero"`` or ``"trajectory"`` (``details["trajectories"]`` then
         holds each mission's outcome).
     """
-    from daimyo_mdao.components.aero_avl import AeroOptions, aero_analysis
+    from daimyo_mdao.components.aero.analysis import aero_analysis
+    from daimyo_mdao.components.aero.options import AeroOptions
     from daimyo_mdao.components.emulator import Airframe
     from daimyo_mdao.components.flat_ocp import solve_mission_full
     from daimyo_mdao.components.flatness import LFCoefficients
@@ -173,6 +174,7 @@ def emulator(models: DesignModels, aero: str = "hf", disturbances: Any = None) -
     -------
     Emulator
     """
+    from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
     from daimyo_mdao.components.controller import CascadedController, trim_kwargs
     from daimyo_mdao.components.emulator import (
         CrashBounds,
@@ -181,7 +183,6 @@ def emulator(models: DesignModels, aero: str = "hf", disturbances: Any = None) -
         EmulatorSettings,
         LFAeroModel,
     )
-    from daimyo_mdao.components.surrogate_aero import KrigingAeroModel
 
     settings = EmulatorSettings()
     if aero == "hf":

@@ -15,16 +15,18 @@ from daimyo_mdao.cli.common import (
     print_table,
     progress,
 )
-from daimyo_mdao.components.aero_avl import (
+from daimyo_mdao.components.aero.airfoil import load_airfoil
+from daimyo_mdao.components.aero.analysis import (
     SCALAR_META,
     SCALAR_OUTPUTS,
-    AeroOptions,
     AVLEnvironmentFailure,
     aero_analysis,
 )
-from daimyo_mdao.components.avl_model import AVL_COEFFICIENTS, AVLEnvironmentError, load_airfoil
+from daimyo_mdao.components.aero.errors import AVLEnvironmentError
+from daimyo_mdao.components.aero.frames import AVL_COEFFICIENTS
+from daimyo_mdao.components.aero.options import AeroOptions
+from daimyo_mdao.components.aero.optvl_isolation import optvl_paths
 from daimyo_mdao.components.design import load_design
-from daimyo_mdao.components.optvl_isolation import optvl_paths
 from daimyo_mdao.errors import BadInputError
 
 #: Results printed in degrees (as the paper's table).

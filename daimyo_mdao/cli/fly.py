@@ -157,13 +157,13 @@ def run(args: argparse.Namespace) -> int:
 
     import openmdao.api as om
 
-    from daimyo_mdao.components.aero_avl import aero_analysis
+    from daimyo_mdao.components.aero.analysis import aero_analysis
+    from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
     from daimyo_mdao.components.controller import CascadedController, gains_array, trim_kwargs
     from daimyo_mdao.components.emulator import Airframe, Disturbances, Emulator, LFAeroModel
     from daimyo_mdao.components.flat_ocp import solve_mission_full
     from daimyo_mdao.components.flatness import LFCoefficients
     from daimyo_mdao.components.geometry import geometry_and_mass
-    from daimyo_mdao.components.surrogate_aero import KrigingAeroModel
     from daimyo_mdao.components.tuning import MISSIONS, TuningSettings, tune_gains
     from daimyo_mdao.uncertainty import monte_carlo_moments
 

@@ -10,37 +10,34 @@ import openmdao.api as om
 import pytest
 
 from daimyo_mdao.cli import main
-from daimyo_mdao.components.aero_avl import (
-    RHO,
+from daimyo_mdao.components.aero.airfoil import ProfileDrag, load_airfoil
+from daimyo_mdao.components.aero.analysis import (
     SCALAR_OUTPUTS,
-    AeroOptions,
-    AVLAeroComp,
     aero_analysis,
     analyse_wing,
     call_avl,
-    hf_force_torque,
-    sample_states,
-    surrogates_from_outputs,
-    train_surrogates,
 )
-from daimyo_mdao.components.avl_model import (
+from daimyo_mdao.components.aero.avl_wing import AVLWing
+from daimyo_mdao.components.aero.avl_worker import (
+    operating_points_avl,
+    run_states_avl,
+    unchecked_run_avl,
+)
+from daimyo_mdao.components.aero.comp import AVLAeroComp, surrogates_from_outputs
+from daimyo_mdao.components.aero.frames import (
     AVL_COEFFICIENTS,
     MIRROR_COEFFICIENTS,
     MIRROR_FEATURES,
-    AVLWing,
-    Paneling,
-    ProfileDrag,
-    WingGeometry,
     avl_to_body,
-    load_airfoil,
     mirror_coefficients,
     mirror_states,
-    operating_points_avl,
-    run_states_avl,
     state_to_avl,
     states_to_features,
-    unchecked_run_avl,
 )
+from daimyo_mdao.components.aero.options import AeroOptions
+from daimyo_mdao.components.aero.surrogates import hf_force_torque, sample_states, train_surrogates
+from daimyo_mdao.components.aero.wing import Paneling, WingGeometry
+from daimyo_mdao.components.constants import RHO
 from daimyo_mdao.components.design import preset_design
 from daimyo_mdao.components.geometry import GeometryMassComp, geometry_and_mass
 from daimyo_mdao.resources import paper_tables

@@ -367,7 +367,7 @@ def test_bad_inputs():
 # ------------------------------------------------------------------------- HF plug-in
 def _synthetic_surrogates(seed=0, n_train=40):
     """AeroSurrogates of random smooth coefficient fields (no AVL run needed)."""
-    from daimyo_mdao.components.aero_avl import AeroSurrogates
+    from daimyo_mdao.components.aero.surrogates import AeroSurrogates
     from daimyo_mdao.surrogates.kriging import KrigingArrays
 
     rng = np.random.default_rng(seed)
@@ -386,8 +386,8 @@ def _synthetic_surrogates(seed=0, n_train=40):
 
 
 def test_fast_surrogate_model_equals_hf_force_torque():
-    from daimyo_mdao.components.aero_avl import hf_force_torque
-    from daimyo_mdao.components.surrogate_aero import KrigingAeroModel
+    from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
+    from daimyo_mdao.components.aero.surrogates import hf_force_torque
 
     surr = _synthetic_surrogates()
     fast = KrigingAeroModel(surr)
@@ -404,7 +404,7 @@ def test_fast_surrogate_model_equals_hf_force_torque():
 
 
 def test_hf_surrogates_plug_into_the_emulator():
-    from daimyo_mdao.components.surrogate_aero import KrigingAeroModel
+    from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
 
     surr = _synthetic_surrogates()
     ref = hermite_reference([0, 0, 100], [20, 0, 0], [40, 0, 100], [20, 0, 0], 2.0, C)

@@ -16,7 +16,8 @@ import openmdao.api as om
 import pytest
 from scipy.stats import qmc
 
-from daimyo_mdao.components.aero_avl import AeroOptions, aero_analysis
+from daimyo_mdao.components.aero.analysis import aero_analysis
+from daimyo_mdao.components.aero.options import AeroOptions
 from daimyo_mdao.components.constants import DELTA_MAX
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES
 from daimyo_mdao.components.emulator import CRASH_REASONS, Airframe, Disturbances, Emulator

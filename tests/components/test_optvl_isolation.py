@@ -2,7 +2,7 @@
 
 OptVL's own loader (``optvl.MExt``) makes one machine-wide link ``/tmp/optvl.libs`` to the
 first environment's libraries and leaves a copy of libavl per solver in the temp folder;
-:mod:`daimyo_mdao.components.optvl_isolation` loads every solver's private copy of this
+:mod:`daimyo_mdao.components.aero.optvl_isolation` loads every solver's private copy of this
 environment's library instead. The CLI tests run in a private mount namespace (``unshare``
 with a tmpfs over /tmp), so the machine's /tmp is never touched.
 """
@@ -22,17 +22,16 @@ import numpy as np
 import openmdao.api as om
 import pytest
 
-import daimyo_mdao.components.aero_avl as aero_avl
-import daimyo_mdao.components.optvl_isolation as isolation
+import daimyo_mdao.components.aero.comp as aero_comp
+import daimyo_mdao.components.aero.optvl_isolation as isolation
 from daimyo_mdao.cli import main
-from daimyo_mdao.components.aero_avl import (
-    AeroOptions,
-    AVLAeroComp,
-    AVLEnvironmentFailure,
-    call_avl,
-    default_worker,
-)
-from daimyo_mdao.components.avl_model import AVLEnvironmentError, AVLWing, Paneling, load_airfoil
+from daimyo_mdao.components.aero.airfoil import load_airfoil
+from daimyo_mdao.components.aero.analysis import AVLEnvironmentFailure, call_avl, default_worker
+from daimyo_mdao.components.aero.avl_wing import AVLWing
+from daimyo_mdao.components.aero.comp import AVLAeroComp
+from daimyo_mdao.components.aero.errors import AVLEnvironmentError
+from daimyo_mdao.components.aero.options import AeroOptions
+from daimyo_mdao.components.aero.wing import Paneling
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES, preset_design
 from daimyo_mdao.components.geometry import GeometryMassComp
 from daimyo_mdao.workers import PersistentWorker
@@ -107,8 +106,10 @@ print(json.dumps({"before": before, "after": describe(LINK), "results": results,
 # Runs inside the namespace: which optvl and which of its libraries a solver really loaded.
 _PROBE = r"""
 import json, optvl
-from daimyo_mdao.components.avl_model import AVLWing, Paneling, load_airfoil
-from daimyo_mdao.components.optvl_isolation import mapped_paths
+from daimyo_mdao.components.aero.avl_wing import AVLWing
+from daimyo_mdao.components.aero.wing import Paneling
+from daimyo_mdao.components.aero.airfoil import load_airfoil
+from daimyo_mdao.components.aero.optvl_isolation import mapped_paths
 wing = AVLWing(Paneling(), load_airfoil())
 print(json.dumps({"optvl": optvl.__file__, "mapped": mapped_paths(),
                   "nvor": int(wing._solver.avl.CASE_I.NVOR)}))
@@ -326,7 +327,7 @@ def test_os_errors_never_reach_openmdao_with_an_errno_first(monkeypatch):
     def analyse_wing(*args, **kwargs):
         raise_os_error()
 
-    monkeypatch.setattr(aero_avl, "analyse_wing", analyse_wing)
+    monkeypatch.setattr(aero_comp, "analyse_wing", analyse_wing)
     prob = om.Problem(reports=False)
     prob.model.add_subsystem("aero", AVLAeroComp())
     prob.setup()

@@ -15,13 +15,16 @@ import math
 import numpy as np
 import pytest
 
-from daimyo_mdao.components.aero_avl import RHO, AeroOptions, aero_analysis
-from daimyo_mdao.components.avl_model import (
+from daimyo_mdao.components.aero.analysis import aero_analysis
+from daimyo_mdao.components.aero.frames import (
     body_to_wing_states,
     incidence_matrix,
     states_to_features,
     wing_to_body_coefficients,
 )
+from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
+from daimyo_mdao.components.aero.options import AeroOptions
+from daimyo_mdao.components.constants import RHO
 from daimyo_mdao.components.controller import CascadedController, trim_kwargs
 from daimyo_mdao.components.emulator import (
     U_UPPER,
@@ -33,7 +36,6 @@ from daimyo_mdao.components.emulator import (
 from daimyo_mdao.components.flat_ocp import solve_mission
 from daimyo_mdao.components.flatness import LFCoefficients, rotation_matrix
 from daimyo_mdao.components.geometry import geometry_and_mass
-from daimyo_mdao.components.surrogate_aero import KrigingAeroModel
 from daimyo_mdao.errors import BadInputError
 
 #: A point of the paper's design space with 8 deg washout and a 20 % static

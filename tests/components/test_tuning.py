@@ -106,11 +106,11 @@ def test_unflyable_design_is_an_analysis_error():
 @pytest.mark.slow
 def test_tuned_baseline_flies_every_sample_of_every_mission():
     # the acceptance case: baseline design, HF emulator, default disturbances
-    from daimyo_mdao.components.aero_avl import aero_analysis
+    from daimyo_mdao.components.aero.analysis import aero_analysis
+    from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
     from daimyo_mdao.components.design import preset_design
     from daimyo_mdao.components.flat_ocp import solve_mission
     from daimyo_mdao.components.geometry import geometry_and_mass
-    from daimyo_mdao.components.surrogate_aero import KrigingAeroModel
     from daimyo_mdao.components.tuning import MISSIONS
 
     design = preset_design("baseline")

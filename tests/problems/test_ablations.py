@@ -98,7 +98,7 @@ def test_emulator_check_reports_a_failed_aero_stage(monkeypatch):
     def broken(*args, **kwargs):
         raise om.AnalysisError("aero: AVL failed for this design: test")
 
-    monkeypatch.setattr("daimyo_mdao.components.aero_avl.aero_analysis", broken)
+    monkeypatch.setattr("daimyo_mdao.components.aero.analysis.aero_analysis", broken)
     res = emulator_check.emulator_check(preset_design("baseline"), Budget.tiny())
     assert res["stage"] == "aero" and "AVL failed" in res["error"] and not res["flies"]
     _check_record(res)
@@ -286,7 +286,7 @@ def test_static_resume_repeats_no_evaluation(static_run, monkeypatch):
         raise AssertionError("a recorded evaluation or emulator check was repeated")
 
     monkeypatch.setattr(ablation_static, "emulator_check", forbidden)
-    monkeypatch.setattr("daimyo_mdao.components.aero_avl.AVLAeroComp.compute", forbidden)
+    monkeypatch.setattr("daimyo_mdao.components.aero.comp.AVLAeroComp.compute", forbidden)
     before = json.loads((static_run / "summary.json").read_text())
     assert ablation_static.run(Budget.tiny(), static_run, seed=0, resume=True,
                                missions=("cruise",)) == 0

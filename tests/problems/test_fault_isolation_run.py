@@ -15,12 +15,9 @@ import warnings
 import numpy as np
 import openmdao.api as om
 
-from daimyo_mdao.components.aero_avl import (
-    AeroOptions,
-    AVLAeroComp,
-    aero_analysis,
-    default_worker,
-)
+from daimyo_mdao.components.aero.analysis import aero_analysis, default_worker
+from daimyo_mdao.components.aero.comp import AVLAeroComp
+from daimyo_mdao.components.aero.options import AeroOptions
 from daimyo_mdao.components.design import (
     DESIGN_VARIABLE_NAMES,
     DESIGN_VARIABLES,

@@ -1,6 +1,6 @@
 """Fast evaluation of the high-fidelity aerodynamic surrogates inside the emulator.
 
-:func:`~daimyo_mdao.components.aero_avl.hf_force_torque` evaluates the six
+:func:`~daimyo_mdao.components.aero.surrogates.hf_force_torque` evaluates the six
 kriging models of AVL's coefficients through the generic
 :func:`~daimyo_mdao.surrogates.kriging.predict_many`, which forms every
 difference ``x - x_i`` of the ``n`` states and the ``n_train`` training points

@@ -34,7 +34,7 @@ What this module does
 ``/tmp/optvl.libs`` is never created, read nor followed. Every failure of this
 environment (OptVL missing, ``optvl.libs`` missing, copy or import failure,
 OptVL internals that no longer fit) raises one
-:class:`~daimyo_mdao.components.avl_model.AVLEnvironmentError` naming the
+:class:`~daimyo_mdao.components.aero.errors.AVLEnvironmentError` naming the
 cause. Other platforms keep OptVL's own loader (it uses no machine-wide path
 on macOS or Windows).
 """
@@ -55,7 +55,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
 
-from daimyo_mdao.components.avl_model import AVLEnvironmentError
+from daimyo_mdao.components.aero.errors import AVLEnvironmentError
 
 #: Name of the folder of OptVL's bundled shared libraries, next to the package.
 LIBS_DIR_NAME = "optvl.libs"
