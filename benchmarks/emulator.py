@@ -33,18 +33,15 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from daimyo_mdao.components.controller import CascadedController, trim_kwargs  # noqa: E402
 from daimyo_mdao.components.design import preset_gains  # noqa: E402
-from daimyo_mdao.components.emulator import (  # noqa: E402
-    Airframe,
-    Disturbances,
-    Emulator,
-    EmulatorSettings,
-    LFAeroModel,
-)
-from daimyo_mdao.components.flat_ocp import solve_mission  # noqa: E402
-from daimyo_mdao.components.flatness import LFCoefficients  # noqa: E402
-from daimyo_mdao.components.tuning import MISSIONS  # noqa: E402
+from daimyo_mdao.components.flight.controller import CascadedController, trim_kwargs  # noqa: E402
+from daimyo_mdao.components.flight.disturbances import Disturbances  # noqa: E402
+from daimyo_mdao.components.flight.emulator import Emulator  # noqa: E402
+from daimyo_mdao.components.flight.emulator_types import Airframe, EmulatorSettings  # noqa: E402
+from daimyo_mdao.components.flight.plant import LFAeroModel  # noqa: E402
+from daimyo_mdao.components.flight.tuning import MISSIONS  # noqa: E402
+from daimyo_mdao.components.trajectory.lf_model import LFCoefficients  # noqa: E402
+from daimyo_mdao.components.trajectory.solve import solve_mission  # noqa: E402
 
 GAINS = np.array([2000.0, 40.0, 2000.0, 0.2, 1.0, 0.1])
 
@@ -111,7 +108,7 @@ def main(argv=None):
         from daimyo_mdao.components.aero.analysis import aero_analysis
         from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
         from daimyo_mdao.components.design import preset_design
-        from daimyo_mdao.components.geometry import geometry_and_mass
+        from daimyo_mdao.components.geometry.mass import geometry_and_mass
 
         design = preset_design("baseline")
         aero = aero_analysis(design)

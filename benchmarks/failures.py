@@ -6,7 +6,7 @@ design fails in one stage: ``aero`` (e.g. it cannot be trimmed within the elevon
 range), ``trajectory``, ``tuning`` (no gain candidate flew every sample of every
 mission) or ``flight`` (the tuned gains crash in the run's own samples). For the last
 two the script flies the failing gains again with the trajectories recorded and
-describes every failed flight (:func:`~daimyo_mdao.components.failures.explain_failures`):
+describes every failed flight (:func:`~daimyo_mdao.components.flight.failures.explain_failures`):
 mission, criterion, time, airspeed, angle of attack, saturation, DoE box. For a tuning
 failure that is the gain candidate with the fewest failed flights.
 
@@ -80,7 +80,7 @@ def _component_inputs(comp) -> dict[str, np.ndarray]:
 
 def _explain(comp, gains: np.ndarray, n_samples: int) -> tuple[list[dict], int]:
     """Fly gain sets ``(G, 6)`` of an EmulatorComp again, recorded; explain the best one."""
-    from daimyo_mdao.components.failures import explain_failures
+    from daimyo_mdao.components.flight.failures import explain_failures
 
     inputs = _component_inputs(comp)
     em = comp.emulator(inputs)

@@ -42,7 +42,7 @@ from daimyo_mdao.components.design import (  # noqa: E402
     DESIGN_VARIABLES,
     validate_design,
 )
-from daimyo_mdao.components.geometry import GeometryMassComp  # noqa: E402
+from daimyo_mdao.components.geometry.comp import GeometryMassComp  # noqa: E402
 from daimyo_mdao.errors import BadInputError  # noqa: E402
 
 _GEOMETRY_TO_AERO = ("x_le", "y_le", "z_le", "chord", "twist", "S", "b", "c", "x_cog", "z_cog",

@@ -33,26 +33,21 @@ import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
 import openmdao.api as om  # noqa: E402
 
-from daimyo_mdao.components.boundary_conditions import solve_boundary_conditions  # noqa: E402
-from daimyo_mdao.components.flat_ocp import (  # noqa: E402
-    N_BASIS,
-    OCP_NUM_NODES,
-    W_SNAP,
-    W_THRUST,
-    W_YAW,
-    build_ocp_problem,
-    initial_coefficients,
-    reference_from_coefficients,
-    solve_mission_full,
-)
-from daimyo_mdao.components.flatness import LFCoefficients, lf_dynamics_casadi  # noqa: E402
-from daimyo_mdao.components.missions import (  # noqa: E402
+from daimyo_mdao.components.trajectory.boundary_conditions import solve_boundary_conditions  # noqa: E402
+from daimyo_mdao.components.trajectory.bspline import N_BASIS  # noqa: E402
+from daimyo_mdao.components.trajectory.flat_casadi import lf_dynamics_casadi  # noqa: E402
+from daimyo_mdao.components.trajectory.initial_guess import initial_coefficients  # noqa: E402
+from daimyo_mdao.components.trajectory.lf_model import LFCoefficients  # noqa: E402
+from daimyo_mdao.components.trajectory.mission_groups import OCP_NUM_NODES, build_ocp_problem  # noqa: E402
+from daimyo_mdao.components.trajectory.missions import (  # noqa: E402
     DELTA_MAX,
     MISSION_NAMES,
     T_MAX,
     T_MIN,
     get_mission,
 )
+from daimyo_mdao.components.trajectory.ocp_comps import W_SNAP, W_THRUST, W_YAW  # noqa: E402
+from daimyo_mdao.components.trajectory.solve import reference_from_coefficients, solve_mission_full  # noqa: E402
 
 
 def ocp_runs(c, bcs, derivatives, repeats, missions):

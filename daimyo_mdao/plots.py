@@ -11,7 +11,7 @@ without a display.
 
 The planform figure is the one place that knows the tail-sitter's geometry: it
 takes the 12 design variables and asks
-:func:`daimyo_mdao.components.geometry.geometry_and_mass` (imported when
+:func:`daimyo_mdao.components.geometry.mass.geometry_and_mass` (imported when
 called, so this module stays importable on its own) for the section leading
 edges and chords.
 """
@@ -214,7 +214,7 @@ def planform_outline(
     geometry : callable, optional
         ``design -> dict`` with ``x_le y_le chord`` per section (3,), ``x_cog``,
         ``lT_x`` and ``lT_y``; default
-        :func:`daimyo_mdao.components.geometry.geometry_and_mass` (bounds not
+        :func:`daimyo_mdao.components.geometry.mass.geometry_and_mass` (bounds not
         enforced, so any geometrically valid design can be drawn).
 
     Returns
@@ -232,7 +232,7 @@ def planform_outline(
     ``(lT_y, x_cog - lT_x)``, the station the lever arms are computed from.
     """
     if geometry is None:
-        from daimyo_mdao.components.geometry import geometry_and_mass
+        from daimyo_mdao.components.geometry.mass import geometry_and_mass
 
         def geometry(d):
             return geometry_and_mass(d, check_bounds=False)

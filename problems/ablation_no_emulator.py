@@ -57,7 +57,7 @@ from typing import Any, Callable, Sequence
 
 import openmdao.api as om
 
-from daimyo_mdao.components.emulator import Disturbances
+from daimyo_mdao.components.flight.disturbances import Disturbances
 from daimyo_mdao.drivers import DaimyoBODriver
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.daimyo_tailsitter import (

@@ -71,8 +71,9 @@ from daimyo_mdao.components.design import (
     DESIGN_VARIABLES,
     preset_design,
 )
-from daimyo_mdao.components.emulator import Disturbances
-from daimyo_mdao.components.geometry import GeometryMassComp, geometry_and_mass
+from daimyo_mdao.components.flight.disturbances import Disturbances
+from daimyo_mdao.components.geometry.comp import GeometryMassComp
+from daimyo_mdao.components.geometry.mass import geometry_and_mass
 from daimyo_mdao.drivers import DaimyoBODriver
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.problems.budget import Budget

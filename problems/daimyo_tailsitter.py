@@ -46,13 +46,14 @@ from daimyo_mdao import mpi
 from daimyo_mdao.components.aero.comp import AVLAeroComp
 from daimyo_mdao.components.aero.options import AeroOptions
 from daimyo_mdao.components.aero.surrogates import surrogate_array_shapes
-from daimyo_mdao.components.controller import TRIM_INPUTS
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES, GAIN_NAMES
-from daimyo_mdao.components.emulator import REFERENCE_KEYS, Disturbances, EmulatorComp
-from daimyo_mdao.components.flat_ocp import MissionBCGroup, MissionOCPGroup
-from daimyo_mdao.components.flatness import COEFF_NAMES, LFCoefficients
-from daimyo_mdao.components.geometry import GeometryMassComp
-from daimyo_mdao.components.tuning import TuningSettings, tuning_subproblem
+from daimyo_mdao.components.flight.controller import TRIM_INPUTS
+from daimyo_mdao.components.flight.disturbances import Disturbances
+from daimyo_mdao.components.flight.emulator_comp import REFERENCE_KEYS, EmulatorComp
+from daimyo_mdao.components.flight.tuning import TuningSettings, tuning_subproblem
+from daimyo_mdao.components.geometry.comp import GeometryMassComp
+from daimyo_mdao.components.trajectory.lf_model import COEFF_NAMES, LFCoefficients
+from daimyo_mdao.components.trajectory.mission_groups import MissionBCGroup, MissionOCPGroup
 from daimyo_mdao.drivers import DaimyoBODriver
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.problems.budget import Budget

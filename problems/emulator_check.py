@@ -14,7 +14,7 @@ fails and how well it tracks where it flies:
    as they are in the emulator;
 4. the FCP: the gains tuned in the emulator with the design loop's tuning
    budget (:func:`~daimyo_mdao.problems.daimyo_tailsitter.tuning_settings`,
-   the nested single-objective BO of :mod:`~daimyo_mdao.components.tuning`);
+   the nested single-objective BO of :mod:`~daimyo_mdao.components.flight.tuning`);
 5. the tuned gains flown over ``budget.n_samples`` Monte Carlo samples of
    every mission (common random numbers, the ``flight`` block's seed and
    mission keys), giving the mean and variance (Eq. UP) of the summed thrust
@@ -58,7 +58,7 @@ class DesignModels:
     design : dict
         The 12 design variables (m, deg, -).
     geometry : dict
-        :func:`~daimyo_mdao.components.geometry.geometry_and_mass` output.
+        :func:`~daimyo_mdao.components.geometry.mass.geometry_and_mass` output.
     aero : AeroResult
         The AVL block's result (K's, trim, surrogates).
     coefficients : LFCoefficients
@@ -118,10 +118,10 @@ def design_models(design: Mapping[str, float], budget: Budget, seed: int = 0,
     """
     from daimyo_mdao.components.aero.analysis import aero_analysis
     from daimyo_mdao.components.aero.options import AeroOptions
-    from daimyo_mdao.components.emulator import Airframe
-    from daimyo_mdao.components.flat_ocp import solve_mission_full
-    from daimyo_mdao.components.flatness import LFCoefficients
-    from daimyo_mdao.components.geometry import geometry_and_mass
+    from daimyo_mdao.components.flight.emulator_types import Airframe
+    from daimyo_mdao.components.geometry.mass import geometry_and_mass
+    from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
+    from daimyo_mdao.components.trajectory.solve import solve_mission_full
 
     design = {n: float(design[n]) for n in DESIGN_VARIABLE_NAMES}
     geom = geometry_and_mass(design)
@@ -175,14 +175,11 @@ def emulator(models: DesignModels, aero: str = "hf", disturbances: Any = None) -
     Emulator
     """
     from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
-    from daimyo_mdao.components.controller import CascadedController, trim_kwargs
-    from daimyo_mdao.components.emulator import (
-        CrashBounds,
-        Disturbances,
-        Emulator,
-        EmulatorSettings,
-        LFAeroModel,
-    )
+    from daimyo_mdao.components.flight.controller import CascadedController, trim_kwargs
+    from daimyo_mdao.components.flight.disturbances import Disturbances
+    from daimyo_mdao.components.flight.emulator import Emulator
+    from daimyo_mdao.components.flight.emulator_types import CrashBounds, EmulatorSettings
+    from daimyo_mdao.components.flight.plant import LFAeroModel
 
     settings = EmulatorSettings()
     if aero == "hf":
@@ -228,8 +225,8 @@ def flight_record(models: DesignModels, gains: Mapping[str, float], n_samples: i
         ``thrust_integral_std`` (None unless all flew) and
         ``reference_thrust_integral`` (the low-fidelity OCP's).
     """
-    from daimyo_mdao.components.controller import gains_array
-    from daimyo_mdao.components.emulator import CRASH_REASONS
+    from daimyo_mdao.components.flight.controller import gains_array
+    from daimyo_mdao.components.flight.emulator_types import CRASH_REASONS
     from daimyo_mdao.uncertainty import monte_carlo_moments
 
     em = emulator(models, aero, disturbances)
@@ -293,8 +290,8 @@ def tune_in_emulator(models: DesignModels, budget: Budget, seed: int = 0, aero: 
         ``n_candidates``, ``n_failed_candidates``, ``error`` (None on success),
         ``time_s``.
     """
-    from daimyo_mdao.components.emulator import Disturbances
-    from daimyo_mdao.components.tuning import set_flight_inputs, tuning_subproblem
+    from daimyo_mdao.components.flight.disturbances import Disturbances
+    from daimyo_mdao.components.flight.tuning import set_flight_inputs, tuning_subproblem
     from daimyo_mdao.problems.daimyo_tailsitter import tuning_settings
 
     dist = Disturbances() if disturbances is None else disturbances

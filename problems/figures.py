@@ -37,7 +37,7 @@ def plot_flights(refs: list, result, path: Path, title: str = "", also_pdf: bool
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from daimyo_mdao.components.emulator import DELTA_MAX, T_MAX, T_MIN
+    from daimyo_mdao.components.constants import DELTA_MAX, T_MAX, T_MIN
 
     if not path.suffix:
         path = path.with_suffix(".png")

@@ -61,7 +61,7 @@ from daimyo_mdao.components.design import (
     preset_design,
     validate_design,
 )
-from daimyo_mdao.components.emulator import Disturbances
+from daimyo_mdao.components.flight.disturbances import Disturbances
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.daimyo_tailsitter import OBJECTIVES, add_design_blocks

@@ -30,11 +30,13 @@ import openmdao.api as om
 from daimyo_mdao.components.aero.analysis import aero_analysis
 from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
 from daimyo_mdao.components.aero.options import AeroOptions
-from daimyo_mdao.components.controller import CascadedController, gains_array, trim_kwargs
-from daimyo_mdao.components.emulator import Airframe, Disturbances, Emulator
-from daimyo_mdao.components.flat_ocp import solve_mission_full
-from daimyo_mdao.components.flatness import LFCoefficients
-from daimyo_mdao.components.geometry import geometry_and_mass
+from daimyo_mdao.components.flight.controller import CascadedController, gains_array, trim_kwargs
+from daimyo_mdao.components.flight.disturbances import Disturbances
+from daimyo_mdao.components.flight.emulator import Emulator
+from daimyo_mdao.components.flight.emulator_types import Airframe
+from daimyo_mdao.components.geometry.mass import geometry_and_mass
+from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
+from daimyo_mdao.components.trajectory.solve import solve_mission_full
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.tailsitter_architecture import MISSION_NAMES
 

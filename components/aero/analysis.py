@@ -88,7 +88,7 @@ from daimyo_mdao.components.aero.surrogates import (
 )
 from daimyo_mdao.components.aero.wing import WingGeometry
 from daimyo_mdao.components.design import validate_design
-from daimyo_mdao.components.geometry import geometry_and_mass
+from daimyo_mdao.components.geometry.mass import geometry_and_mass
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.workers import PersistentWorker, WorkerFailure
 

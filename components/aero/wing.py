@@ -94,7 +94,7 @@ class WingGeometry:
 
     @classmethod
     def from_geometry(cls, geom: Mapping[str, object], f_con: float) -> "WingGeometry":
-        """Build from :func:`~daimyo_mdao.components.geometry.geometry_and_mass` output."""
+        """Build from :func:`~daimyo_mdao.components.geometry.mass.geometry_and_mass` output."""
         return cls(
             x_le=np.asarray(geom["x_le"], float).copy(),
             y_le=np.asarray(geom["y_le"], float).copy(),

@@ -159,12 +159,19 @@ def run(args: argparse.Namespace) -> int:
 
     from daimyo_mdao.components.aero.analysis import aero_analysis
     from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
-    from daimyo_mdao.components.controller import CascadedController, gains_array, trim_kwargs
-    from daimyo_mdao.components.emulator import Airframe, Disturbances, Emulator, LFAeroModel
-    from daimyo_mdao.components.flat_ocp import solve_mission_full
-    from daimyo_mdao.components.flatness import LFCoefficients
-    from daimyo_mdao.components.geometry import geometry_and_mass
-    from daimyo_mdao.components.tuning import MISSIONS, TuningSettings, tune_gains
+    from daimyo_mdao.components.flight.controller import (
+        CascadedController,
+        gains_array,
+        trim_kwargs,
+    )
+    from daimyo_mdao.components.flight.disturbances import Disturbances
+    from daimyo_mdao.components.flight.emulator import Emulator
+    from daimyo_mdao.components.flight.emulator_types import Airframe
+    from daimyo_mdao.components.flight.plant import LFAeroModel
+    from daimyo_mdao.components.flight.tuning import MISSIONS, TuningSettings, tune_gains
+    from daimyo_mdao.components.geometry.mass import geometry_and_mass
+    from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
+    from daimyo_mdao.components.trajectory.solve import solve_mission_full
     from daimyo_mdao.uncertainty import monte_carlo_moments
 
     dist = Disturbances.none() if args.no_disturbances else Disturbances()
@@ -236,7 +243,7 @@ def run(args: argparse.Namespace) -> int:
         progress(f"fly: wrote {written}")
     failures = None
     if args.explain:
-        from daimyo_mdao.components.failures import explain_failures
+        from daimyo_mdao.components.flight.failures import explain_failures
 
         b, c = (surr.b, surr.c) if surr is not None else (float(geom["b"]), float(geom["c"]))
         failures = explain_failures(res, names, b, c)
@@ -269,7 +276,7 @@ def run(args: argparse.Namespace) -> int:
               f"{'-' if var is None else f'{var:.4f}'} (N s)^2")
         print("  gains: " + ", ".join(f"{n}={gains[n]:.4g}" for n in GAIN_NAMES))
         if failures is not None:
-            from daimyo_mdao.components.failures import format_failures
+            from daimyo_mdao.components.flight.failures import format_failures
 
             d = aero.details
             print(f"  static margin {100 * d['static_margin']:.1f} % of c (neutral point "

@@ -6,7 +6,7 @@ import argparse
 
 from daimyo_mdao.cli.common import add_design_option, add_json_option, print_json, print_table
 from daimyo_mdao.components.design import load_design
-from daimyo_mdao.components.geometry import _SCALAR_META, SCALAR_OUTPUTS, geometry_and_mass
+from daimyo_mdao.components.geometry.mass import _SCALAR_META, SCALAR_OUTPUTS, geometry_and_mass
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

@@ -69,7 +69,7 @@ def load_lf_coefficients(path: str | Path):
     BadInputError
         Unreadable, not JSON, not an object, missing, unknown or non-physical values.
     """
-    from daimyo_mdao.components.flatness import LFCoefficients
+    from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
 
     p = Path(path)
     try:
@@ -141,7 +141,7 @@ def plot_references(refs: list, path: Path) -> Path:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from daimyo_mdao.components.missions import DELTA_MAX, T_MAX, T_MIN
+    from daimyo_mdao.components.trajectory.missions import DELTA_MAX, T_MAX, T_MIN
 
     if not path.suffix:
         path = path.with_suffix(".png")
@@ -187,8 +187,11 @@ def plot_references(refs: list, path: Path) -> Path:
 def run(args: argparse.Namespace) -> int:
     """Execute the subcommand."""
     from daimyo_mdao.components.design import load_design
-    from daimyo_mdao.components.flat_ocp import lf_coefficients_for_design, solve_mission_full
-    from daimyo_mdao.components.missions import MISSION_NAMES
+    from daimyo_mdao.components.trajectory.missions import MISSION_NAMES
+    from daimyo_mdao.components.trajectory.solve import (
+        lf_coefficients_for_design,
+        solve_mission_full,
+    )
 
     # validate everything before any work or any file is written
     if args.lf_coefficients is not None:

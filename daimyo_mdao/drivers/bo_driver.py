@@ -48,7 +48,7 @@ batch of ``q`` proposals) the driver hands their design-variable values (model u
 one dict per design, keyed like ``get_design_var_values``) to every subsystem of the
 model that has a method ``prefetch_design_batch(cases)``; such a subsystem may compute
 them all at once and serve the following evaluations from its results (the tuning
-problem's flights do: :class:`~daimyo_mdao.components.emulator.EmulatorComp`). Each
+problem's flights do: :class:`~daimyo_mdao.components.flight.emulator_comp.EmulatorComp`). Each
 design still goes through ``run_model`` and the recorder, in the same order, with the
 same values.
 

@@ -24,7 +24,7 @@ import openmdao.api as om
 import pytest
 
 from daimyo_mdao.cli import SUBCOMMANDS, main
-from daimyo_mdao.components.flatness import LFCoefficients
+from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
 from daimyo_mdao.drivers import DaimyoBODriver
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.workers import PersistentWorker

@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from daimyo_mdao.cli import main
-from daimyo_mdao.components.flatness import LFCoefficients
+from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
 
 BASE = LFCoefficients.from_paper("baseline")
 KEYS = {"T", "p_in", "p_out", "q_in", "q_out", "v_in", "v_out", "omega_in", "omega_out",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from daimyo_mdao.components.emulator import reference_from_flat_output
+from daimyo_mdao.components.trajectory.analytic import reference_from_flat_output
 
 
 def flat_reference(sigma, T: float, coefficients, n_nodes: int = 301, mission: str = "custom"):

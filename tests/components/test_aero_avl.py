@@ -39,7 +39,8 @@ from daimyo_mdao.components.aero.surrogates import hf_force_torque, sample_state
 from daimyo_mdao.components.aero.wing import Paneling, WingGeometry
 from daimyo_mdao.components.constants import RHO
 from daimyo_mdao.components.design import preset_design
-from daimyo_mdao.components.geometry import GeometryMassComp, geometry_and_mass
+from daimyo_mdao.components.geometry.comp import GeometryMassComp
+from daimyo_mdao.components.geometry.mass import geometry_and_mass
 from daimyo_mdao.resources import paper_tables
 from daimyo_mdao.surrogates.kriging import predict
 from daimyo_mdao.workers import PersistentWorker

@@ -17,7 +17,7 @@ from daimyo_mdao.components.aero.analysis import aero_analysis, default_worker
 from daimyo_mdao.components.aero.comp import AVLAeroComp
 from daimyo_mdao.components.aero.options import AeroOptions
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES, preset_design
-from daimyo_mdao.components.geometry import GeometryMassComp
+from daimyo_mdao.components.geometry.comp import GeometryMassComp
 from daimyo_mdao.errors import BadInputError
 
 # A unique timeout gives these tests their own AVL worker (default_worker is keyed by it).

@@ -7,15 +7,16 @@ import openmdao.api as om
 import pytest
 from openmdao.utils.assert_utils import assert_check_partials
 
-from daimyo_mdao.components.boundary_conditions import (
+from daimyo_mdao.components.constants import G
+from daimyo_mdao.components.trajectory.boundary_conditions import (
     BoundaryPolynomialComp,
     bc_subproblem_comp,
     evaluate_polynomial,
     input_violation,
     solve_boundary_conditions,
 )
-from daimyo_mdao.components.flatness import G, LFCoefficients, rotation_matrix
-from daimyo_mdao.components.missions import MISSION_NAMES, MISSIONS, get_mission
+from daimyo_mdao.components.trajectory.lf_model import LFCoefficients, rotation_matrix
+from daimyo_mdao.components.trajectory.missions import MISSION_NAMES, MISSIONS, get_mission
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.resources import paper_tables
 

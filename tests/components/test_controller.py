@@ -4,23 +4,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from daimyo_mdao.components.controller import (
+from daimyo_mdao.components.design import GAIN_NAMES, preset_gains
+from daimyo_mdao.components.flight.controller import (
     GAIN_LOWER,
     GAIN_UPPER,
     CascadedController,
     ControllerSettings,
     gains_array,
 )
-from daimyo_mdao.components.design import GAIN_NAMES, preset_gains
-from daimyo_mdao.components.emulator import (
-    U_LOWER,
-    U_UPPER,
-    Airframe,
-    Disturbances,
-    Emulator,
-    LFAeroModel,
-)
-from daimyo_mdao.components.flatness import LFCoefficients
+from daimyo_mdao.components.flight.disturbances import Disturbances
+from daimyo_mdao.components.flight.emulator import Emulator
+from daimyo_mdao.components.flight.emulator_types import U_LOWER, U_UPPER, Airframe
+from daimyo_mdao.components.flight.plant import LFAeroModel
+from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
 from daimyo_mdao.errors import BadInputError
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -103,7 +99,7 @@ def test_controller_is_vectorised_over_gain_sets():
 @pytest.mark.slow
 @pytest.mark.parametrize("gains", [PAPER_GAINS, STIFF_GAINS], ids=["paper", "stiff"])
 def test_low_fidelity_closed_loop_tracks_the_optimised_missions(gains):
-    from daimyo_mdao.components.flat_ocp import solve_mission
+    from daimyo_mdao.components.trajectory.solve import solve_mission
 
     refs = [solve_mission(m, C) for m in ("cruise", "turn", "takeoff", "landing")]
     res = lf_emulator().fly(refs, gains)

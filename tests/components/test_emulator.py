@@ -14,22 +14,24 @@ from daimyo_mdao.components.attitude import (
     rotation_angle,
     rotation_error,
 )
-from daimyo_mdao.components.controller import CascadedController, gains_array
+from daimyo_mdao.components.constants import G
 from daimyo_mdao.components.design import preset_gains
-from daimyo_mdao.components.emulator import (
+from daimyo_mdao.components.flight.controller import CascadedController, gains_array
+from daimyo_mdao.components.flight.disturbances import Disturbances, DisturbanceSamples
+from daimyo_mdao.components.flight.emulator import Emulator
+from daimyo_mdao.components.flight.emulator_types import (
     Airframe,
     CrashBounds,
-    Disturbances,
-    DisturbanceSamples,
-    Emulator,
     EmulatorSettings,
-    FlatReference,
-    G,
-    LFAeroModel,
     OpenLoopController,
-    hermite_reference,
 )
-from daimyo_mdao.components.flatness import LFCoefficients, lf_force_torque, rotation_matrix
+from daimyo_mdao.components.flight.plant import LFAeroModel
+from daimyo_mdao.components.trajectory.analytic import FlatReference, hermite_reference
+from daimyo_mdao.components.trajectory.lf_model import (
+    LFCoefficients,
+    lf_force_torque,
+    rotation_matrix,
+)
 from daimyo_mdao.errors import BadInputError
 
 sys.path.insert(0, str(Path(__file__).parent))

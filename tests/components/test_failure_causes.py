@@ -20,9 +20,15 @@ from daimyo_mdao.components.aero.analysis import aero_analysis
 from daimyo_mdao.components.aero.options import AeroOptions
 from daimyo_mdao.components.constants import DELTA_MAX
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES
-from daimyo_mdao.components.emulator import CRASH_REASONS, Airframe, Disturbances, Emulator
-from daimyo_mdao.components.failures import explain_failures, failure_counts, format_failures
-from daimyo_mdao.components.geometry import GeometryMassComp
+from daimyo_mdao.components.flight.disturbances import Disturbances
+from daimyo_mdao.components.flight.emulator import Emulator
+from daimyo_mdao.components.flight.emulator_types import CRASH_REASONS, Airframe
+from daimyo_mdao.components.flight.failures import (
+    explain_failures,
+    failure_counts,
+    format_failures,
+)
+from daimyo_mdao.components.geometry.comp import GeometryMassComp
 
 FAST = AeroOptions(n_doe=20, cl_grid=(0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8))
 
@@ -108,10 +114,10 @@ def test_the_taxonomy_describes_each_failed_flight(baseline_aero_lf):
 @pytest.fixture(scope="module")
 def baseline_aero_lf():
     from daimyo_mdao.components.design import preset_design
-    from daimyo_mdao.components.emulator import LFAeroModel
-    from daimyo_mdao.components.flat_ocp import solve_mission_full
-    from daimyo_mdao.components.flatness import LFCoefficients
-    from daimyo_mdao.components.geometry import geometry_and_mass
+    from daimyo_mdao.components.flight.plant import LFAeroModel
+    from daimyo_mdao.components.geometry.mass import geometry_and_mass
+    from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
+    from daimyo_mdao.components.trajectory.solve import solve_mission_full
 
     design = preset_design("baseline")
     geom = geometry_and_mass(design)

@@ -8,24 +8,23 @@ import pytest
 from openmdao.utils.assert_utils import assert_check_partials
 from scipy.integrate import solve_ivp
 
-from daimyo_mdao.components.boundary_conditions import input_violation
-from daimyo_mdao.components.flat_ocp import (
-    N_BASIS,
-    BSplineBasis,
-    InitialGuessComp,
+from daimyo_mdao.components.trajectory.boundary_conditions import input_violation
+from daimyo_mdao.components.trajectory.bspline import N_BASIS, BSplineBasis, knot_vector
+from daimyo_mdao.components.trajectory.initial_guess import InitialGuessComp, initial_coefficients
+from daimyo_mdao.components.trajectory.lf_model import LFCoefficients, lf_dynamics
+from daimyo_mdao.components.trajectory.mission_groups import (
     MissionTrajectoryGroup,
     ReferenceComp,
-    ReferenceTrajectory,
-    StateAssemblyComp,
     build_ocp_problem,
-    initial_coefficients,
-    knot_vector,
+)
+from daimyo_mdao.components.trajectory.missions import MISSION_NAMES, get_mission
+from daimyo_mdao.components.trajectory.ocp_comps import StateAssemblyComp
+from daimyo_mdao.components.trajectory.reference import ReferenceTrajectory
+from daimyo_mdao.components.trajectory.solve import (
     reference_from_coefficients,
     solve_mission,
     solve_mission_full,
 )
-from daimyo_mdao.components.flatness import LFCoefficients, lf_dynamics
-from daimyo_mdao.components.missions import MISSION_NAMES, get_mission
 
 BASE = LFCoefficients.from_paper("baseline")
 D1 = LFCoefficients.from_paper("design1")
@@ -54,7 +53,7 @@ def test_basis_is_the_papers():
 
 
 def _ocp_at_guess(mission, n=6):
-    from daimyo_mdao.components.boundary_conditions import solve_boundary_conditions
+    from daimyo_mdao.components.trajectory.boundary_conditions import solve_boundary_conditions
 
     bc = solve_boundary_conditions(mission, BASE)
     free = np.array([bc.free[k] for k in get_mission(mission).free_names])
@@ -196,7 +195,7 @@ def test_mission_group_nested():
 @pytest.mark.parametrize("design", ["baseline", "design1"])
 def test_all_missions_feasible_with_own_aero_block(design):
     from daimyo_mdao.components.design import preset_design
-    from daimyo_mdao.components.flat_ocp import lf_coefficients_for_design
+    from daimyo_mdao.components.trajectory.solve import lf_coefficients_for_design
 
     c = lf_coefficients_for_design(preset_design(design))
     for m in MISSION_NAMES:
@@ -206,7 +205,7 @@ def test_all_missions_feasible_with_own_aero_block(design):
 
 
 def test_trajectory_group_two_missions():
-    from daimyo_mdao.components.flat_ocp import TrajectoryGroup
+    from daimyo_mdao.components.trajectory.mission_groups import TrajectoryGroup
 
     prob = om.Problem(reports=False)
     prob.model.add_subsystem("traj", TrajectoryGroup(missions=("cruise", "turn"), ref_nodes=21),

@@ -7,22 +7,26 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from daimyo_mdao.components.flatness import (
-    COEFF_NAMES,
-    FLAT_OUTPUT_NAMES,
-    G,
-    LFCoefficients,
-    attitude_thrust_from_force,
+from daimyo_mdao.components.constants import G
+from daimyo_mdao.components.trajectory.flat_casadi import (
     attitude_thrust_from_force_casadi,
-    euler_rates,
     evaluate_flat_map,
     flat_map_jacobian_casadi,
     flat_to_state_input,
-    inputs_from_torque,
-    lf_dynamics,
     lf_dynamics_casadi,
-    lf_force_torque,
+)
+from daimyo_mdao.components.trajectory.flat_maps import (
+    FLAT_OUTPUT_NAMES,
+    attitude_thrust_from_force,
+    inputs_from_torque,
     principal_roll,
+)
+from daimyo_mdao.components.trajectory.lf_model import (
+    COEFF_NAMES,
+    LFCoefficients,
+    euler_rates,
+    lf_dynamics,
+    lf_force_torque,
     rates_matrix,
     rotation_matrix,
 )

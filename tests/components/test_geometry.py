@@ -20,7 +20,8 @@ from daimyo_mdao.components.design import (
     preset_design,
     validate_design,
 )
-from daimyo_mdao.components.geometry import GeometryMassComp, geometry_and_mass
+from daimyo_mdao.components.geometry.comp import GeometryMassComp
+from daimyo_mdao.components.geometry.mass import geometry_and_mass
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.resources import paper_tables
 

@@ -33,7 +33,7 @@ from daimyo_mdao.components.aero.errors import AVLEnvironmentError
 from daimyo_mdao.components.aero.options import AeroOptions
 from daimyo_mdao.components.aero.wing import Paneling
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES, preset_design
-from daimyo_mdao.components.geometry import GeometryMassComp
+from daimyo_mdao.components.geometry.comp import GeometryMassComp
 from daimyo_mdao.workers import PersistentWorker
 
 LIBS = isolation.optvl_paths().libs_dir

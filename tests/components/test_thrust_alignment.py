@@ -25,17 +25,14 @@ from daimyo_mdao.components.aero.frames import (
 from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
 from daimyo_mdao.components.aero.options import AeroOptions
 from daimyo_mdao.components.constants import RHO
-from daimyo_mdao.components.controller import CascadedController, trim_kwargs
-from daimyo_mdao.components.emulator import (
-    U_UPPER,
-    Airframe,
-    Disturbances,
-    Emulator,
-    LFAeroModel,
-)
-from daimyo_mdao.components.flat_ocp import solve_mission
-from daimyo_mdao.components.flatness import LFCoefficients, rotation_matrix
-from daimyo_mdao.components.geometry import geometry_and_mass
+from daimyo_mdao.components.flight.controller import CascadedController, trim_kwargs
+from daimyo_mdao.components.flight.disturbances import Disturbances
+from daimyo_mdao.components.flight.emulator import Emulator
+from daimyo_mdao.components.flight.emulator_types import U_UPPER, Airframe
+from daimyo_mdao.components.flight.plant import LFAeroModel
+from daimyo_mdao.components.geometry.mass import geometry_and_mass
+from daimyo_mdao.components.trajectory.lf_model import LFCoefficients, rotation_matrix
+from daimyo_mdao.components.trajectory.solve import solve_mission
 from daimyo_mdao.errors import BadInputError
 
 #: A point of the paper's design space with 8 deg washout and a 20 % static

@@ -5,21 +5,24 @@ import numpy as np
 import openmdao.api as om
 import pytest
 
-from daimyo_mdao.components.controller import (
+from daimyo_mdao.components.flight.controller import (
     GAIN_LOWER,
     GAIN_UPPER,
     CascadedController,
     trim_kwargs,
 )
-from daimyo_mdao.components.emulator import Airframe, Disturbances, Emulator, LFAeroModel
-from daimyo_mdao.components.flatness import LFCoefficients
-from daimyo_mdao.components.tuning import (
+from daimyo_mdao.components.flight.disturbances import Disturbances
+from daimyo_mdao.components.flight.emulator import Emulator
+from daimyo_mdao.components.flight.emulator_types import Airframe
+from daimyo_mdao.components.flight.plant import LFAeroModel
+from daimyo_mdao.components.flight.tuning import (
     FlightEvaluationGroup,
     TuningSettings,
     set_flight_inputs,
     tune_gains,
     tuning_subproblem,
 )
+from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
 from daimyo_mdao.uncertainty import monte_carlo_moments
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -109,9 +112,9 @@ def test_tuned_baseline_flies_every_sample_of_every_mission():
     from daimyo_mdao.components.aero.analysis import aero_analysis
     from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
     from daimyo_mdao.components.design import preset_design
-    from daimyo_mdao.components.flat_ocp import solve_mission
-    from daimyo_mdao.components.geometry import geometry_and_mass
-    from daimyo_mdao.components.tuning import MISSIONS
+    from daimyo_mdao.components.flight.tuning import MISSIONS
+    from daimyo_mdao.components.geometry.mass import geometry_and_mass
+    from daimyo_mdao.components.trajectory.solve import solve_mission
 
     design = preset_design("baseline")
     geo = geometry_and_mass(design)

@@ -6,7 +6,7 @@ from matplotlib.figure import Figure
 
 from daimyo_mdao import plots
 from daimyo_mdao.components.design import DESIGN_VARIABLES, preset_design
-from daimyo_mdao.components.geometry import geometry_and_mass
+from daimyo_mdao.components.geometry.mass import geometry_and_mass
 
 MISSIONS = ("cruise", "turn", "takeoff", "landing")
 

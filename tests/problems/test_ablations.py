@@ -19,8 +19,8 @@ from daimyo_mdao.components.design import (
     preset_design,
     preset_gains,
 )
-from daimyo_mdao.components.emulator import Disturbances
-from daimyo_mdao.components.geometry import geometry_and_mass
+from daimyo_mdao.components.flight.disturbances import Disturbances
+from daimyo_mdao.components.geometry.mass import geometry_and_mass
 from daimyo_mdao.drivers import DaimyoBODriver
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.problems import ablation_no_emulator, ablation_static, emulator_check

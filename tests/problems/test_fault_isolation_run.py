@@ -25,7 +25,7 @@ from daimyo_mdao.components.design import (
     preset_design,
     preset_gains,
 )
-from daimyo_mdao.components.geometry import GeometryMassComp
+from daimyo_mdao.components.geometry.comp import GeometryMassComp
 from daimyo_mdao.drivers import DaimyoBODriver
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.run import read_cases, run_daimyo

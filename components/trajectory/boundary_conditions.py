@@ -1,12 +1,13 @@
 """Boundary-condition pre-problem of each mission (paper Eq. bc).
 
 For fixed end positions and orientations, the pre-problem chooses the duration
-``T`` and the free boundary entries of a :class:`~daimyo_mdao.components.missions.MissionSpec`
-(end speeds, free end positions) so that a cubic polynomial for the flat output
-``sigma(t)`` minimises the thrust integral ``int_0^T (T1 + T2) dt`` subject to the input
+``T`` and the free boundary entries of a
+:class:`~daimyo_mdao.components.trajectory.missions.MissionSpec` (end speeds, free
+end positions) so that a cubic polynomial for the flat output ``sigma(t)``
+minimises the thrust integral ``int_0^T (T1 + T2) dt`` subject to the input
 limits (0..25 N, +-15 deg) on a uniform time grid. The cubic is a Hermite polynomial
 through the end positions and velocities of each flat output (for the turn: a cubic
-arc angle on the half circle, see :mod:`daimyo_mdao.components.missions`). The end
+arc angle on the half circle, see :mod:`daimyo_mdao.components.trajectory.missions`). The end
 states ``xi(0)``, ``xi(T)`` (attitude and body rates included) follow from the
 cubic through the flat maps and become the boundary conditions of the B-spline OCP.
 
@@ -32,14 +33,11 @@ import numpy as np
 import openmdao.api as om
 
 from daimyo_mdao import mpi
-from daimyo_mdao.components.flatness import (
-    COEFF_NAMES,
-    G,
-    LFCoefficients,
-    branch_for,
-    flat_map_casadi,
-)
-from daimyo_mdao.components.missions import (
+from daimyo_mdao.components.constants import G
+from daimyo_mdao.components.trajectory.flat_casadi import flat_map_casadi
+from daimyo_mdao.components.trajectory.flat_maps import branch_for
+from daimyo_mdao.components.trajectory.lf_model import COEFF_NAMES, LFCoefficients
+from daimyo_mdao.components.trajectory.missions import (
     DELTA_MAX,
     T_MAX,
     T_MIN,

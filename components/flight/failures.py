@@ -1,6 +1,6 @@
 """Why a flight failed: the failure taxonomy of the reality emulator.
 
-Every failed flight of a :class:`~daimyo_mdao.components.emulator.FlightResult`
+Every failed flight of a :class:`~daimyo_mdao.components.flight.emulator_types.FlightResult`
 recorded with ``record=True`` is described by one :class:`FlightFailure`: the
 mission and sample, the crash criterion and time, and the state at the crash
 sample (airspeed, angle of attack and sideslip of the air-relative velocity in
@@ -10,12 +10,12 @@ the box the HF surrogates were trained in
 (:class:`~daimyo_mdao.components.aero.options.StateRanges`;
 outside it the kriging models return to their linear trend fitted to AVL).
 
-The crash criteria (:class:`~daimyo_mdao.components.emulator.CrashBounds`) are
+The crash criteria (:class:`~daimyo_mdao.components.flight.emulator_types.CrashBounds`) are
 what a flight test would count as the loss of the vehicle or of the mission:
 
 * **ground strike**: below ``ground_z``, i.e. into the ground, where a mission
   has one (the paper's missions are manoeuvres in their own frames and have
-  none: see :class:`~daimyo_mdao.components.emulator.CrashBounds`);
+  none: see :class:`~daimyo_mdao.components.flight.emulator_types.CrashBounds`);
 * **body rate beyond 20 rad/s** (1150 deg/s): a tumbling vehicle. The missions'
   references stay below 2 rad/s, a commercial autopilot's gyro saturates at
   35 rad/s, and no recovery is possible from such a rate within the missions'
@@ -53,7 +53,7 @@ class FlightFailure:
     gain_set : int
         Index of the gain set in the flight batch.
     criterion : str
-        Crash criterion (:data:`~daimyo_mdao.components.emulator.CRASH_REASONS`).
+        Crash criterion (:data:`~daimyo_mdao.components.flight.emulator_types.CRASH_REASONS`).
     time : float
         Crash time [s].
     airspeed : float
@@ -127,7 +127,7 @@ def explain_failures(result: Any, missions: Sequence[str], b: float, c: float,
         In mission, sample, gain-set order.
     """
     from daimyo_mdao.components.aero.options import StateRanges
-    from daimyo_mdao.components.emulator import CRASH_REASONS
+    from daimyo_mdao.components.flight.emulator_types import CRASH_REASONS
 
     if not result.xi:
         raise ValueError("explain_failures needs flights recorded with record=True")

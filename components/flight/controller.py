@@ -9,7 +9,8 @@ and gain sets (arrays component-first, flight axis last):
    ``d gamma_p / dt = p - p*``, and desired force ``f_c = m (a_c + g e_z)``.
 2. **Desired attitude**: roll, pitch and total thrust that make the
    low-fidelity model produce ``f_c`` at the reference yaw ``psi*`` (the flat
-   maps of Appendix A, :func:`~daimyo_mdao.components.flatness.attitude_thrust_from_force`,
+   maps of Appendix A,
+   :func:`~daimyo_mdao.components.trajectory.flat_maps.attitude_thrust_from_force`,
    continued on the branch of the previous command).
 3. **Attitude loop** (Eq. control_tau): with the geometric attitude error
    ``e_R = vee(R_c^T R - R^T R_c) / 2`` (body frame) and the reference rates
@@ -19,7 +20,7 @@ and gain sets (arrays component-first, flight axis last):
    ``tau_c = I dOmega_c + Omega x I Omega``.
 4. **Allocation**: ``(T1, T2, delta1, delta2)`` from ``tau_c`` and the total
    thrust by the low-fidelity inverse (Eq. invDyn,
-   :func:`~daimyo_mdao.components.flatness.inputs_from_torque`), saturated.
+   :func:`~daimyo_mdao.components.trajectory.flat_maps.inputs_from_torque`), saturated.
 
 Readings of the paper (documented choices)
 ------------------------------------------
@@ -84,19 +85,15 @@ from daimyo_mdao.components.attitude import (
     rotation_error,
     transpose_matmul3,
 )
+from daimyo_mdao.components.constants import G
 from daimyo_mdao.components.design import GAIN_NAMES, GAINS
-from daimyo_mdao.components.emulator import (
-    U_LOWER,
-    U_UPPER,
-    G,
-    Measurement,
-    ReferenceSample,
-)
-from daimyo_mdao.components.flatness import (
-    LFCoefficients,
+from daimyo_mdao.components.flight.emulator_types import U_LOWER, U_UPPER, Measurement
+from daimyo_mdao.components.flight.reference_grid import ReferenceSample
+from daimyo_mdao.components.trajectory.flat_maps import (
     attitude_thrust_from_force,
     inputs_from_torque,
 )
+from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
 from daimyo_mdao.errors import BadInputError
 
 #: Lower and upper bounds of the six gains (paper Table of variables), GAIN_NAMES order.

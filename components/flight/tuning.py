@@ -2,7 +2,7 @@
 
 ``k* = argmin_k  E_eps[ sum_missions int_0^T l_FCP dt ]`` with
 ``l_FCP = w4 |xi* - xi|^2 + w5 |du/dt|^2``, ``w4 = 0.1``, ``w5 = 1.0`` (Eq. l_FCD),
-flown in the reality emulator (:class:`~daimyo_mdao.components.emulator.EmulatorComp`)
+flown in the reality emulator (:class:`~daimyo_mdao.components.flight.emulator_comp.EmulatorComp`)
 and propagated over the Monte Carlo samples with common random numbers
 (:class:`~daimyo_mdao.uncertainty.MonteCarloUPComp`). The six gains are tuned
 within the paper's bounds by the framework's Bayesian optimisation in
@@ -42,21 +42,17 @@ import numpy as np
 import openmdao.api as om
 
 from daimyo_mdao import mpi
-from daimyo_mdao.components.controller import (
+from daimyo_mdao.components.design import GAIN_NAMES, TUNED_GAINS
+from daimyo_mdao.components.flight.controller import (
     GAIN_LOWER,
     GAIN_UPPER,
     TRIM_INPUTS,
     ControllerSettings,
     trim_values,
 )
-from daimyo_mdao.components.design import GAIN_NAMES, TUNED_GAINS
-from daimyo_mdao.components.emulator import (
-    REFERENCE_KEYS,
-    CrashBounds,
-    Disturbances,
-    EmulatorComp,
-    EmulatorSettings,
-)
+from daimyo_mdao.components.flight.disturbances import Disturbances
+from daimyo_mdao.components.flight.emulator_comp import REFERENCE_KEYS, EmulatorComp
+from daimyo_mdao.components.flight.emulator_types import CrashBounds, EmulatorSettings
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.nesting import SubproblemComp
 from daimyo_mdao.uncertainty import DEFAULT_SAMPLES, MonteCarloUPComp
@@ -341,7 +337,7 @@ def set_flight_inputs(prob: om.Problem, references: Sequence[Any], lf_coefficien
     surrogates : AeroSurrogates, optional
         With ``aero="hf"``.
     trim : AeroResult or mapping, optional
-        The aero block's :data:`~daimyo_mdao.components.controller.TRIM_INPUTS`
+        The aero block's :data:`~daimyo_mdao.components.flight.controller.TRIM_INPUTS`
         (the controller's trim schedule); None: no trim.
     """
     for ref in references:

@@ -1,0 +1,315 @@
+"""What the reality emulator flies and returns: airframe, interfaces, settings, results.
+
+The emulator (:mod:`~daimyo_mdao.components.flight.emulator`) flies an :class:`Airframe`
+with an aerodynamic model (:class:`AeroModel`) under a :class:`Controller`, within
+:class:`CrashBounds` and with :class:`EmulatorSettings`, and returns a
+:class:`FlightResult`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, NamedTuple, Protocol
+
+import numpy as np
+
+from daimyo_mdao.components.constants import DELTA_MAX, T_MAX, T_MIN
+from daimyo_mdao.components.flight.reference_grid import (
+    ReferenceSample,
+)
+from daimyo_mdao.errors import BadInputError
+
+#: Lower and upper input limits, u = (T1, T2, delta1, delta2).
+U_LOWER = np.array([T_MIN, T_MIN, -DELTA_MAX, -DELTA_MAX])
+
+
+U_UPPER = np.array([T_MAX, T_MAX, DELTA_MAX, DELTA_MAX])
+
+
+#: Crash reason codes in :attr:`FlightResult.crash_reason`.
+CRASH_REASONS: dict[int, str] = {
+    0: "none",
+    1: "non-finite state",
+    2: "ground strike",
+    3: "attitude departure",
+    4: "body rate beyond bound",
+    5: "position error beyond bound",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Airframe:
+    """Mass properties and thrust lever arm of the flown (emulated) vehicle.
+
+    Parameters
+    ----------
+    m : float
+        Mass [kg].
+    inertia : ndarray
+        3 x 3 inertia tensor about the cog in the body frame [kg m^2].
+    lT_y : float
+        Propeller distance from the symmetry plane [m]; the left propeller (T1)
+        sits at ``y = +lT_y``, the right one (T2) at ``y = -lT_y``.
+    """
+
+    m: float
+    inertia: np.ndarray
+    lT_y: float
+
+    def __post_init__(self):
+        """Validate."""
+        inertia = np.asarray(self.inertia, dtype=float)
+        object.__setattr__(self, "inertia", inertia)
+        if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):
+            raise BadInputError("Airframe.inertia must be a finite 3 x 3 matrix")
+        if not np.allclose(inertia, inertia.T):
+            raise BadInputError("Airframe.inertia must be symmetric")
+        if np.any(np.linalg.eigvalsh(inertia) <= 0.0):
+            raise BadInputError("Airframe.inertia must be positive definite")
+        if not (math.isfinite(self.m) and self.m > 0.0):
+            raise BadInputError(f"Airframe.m must be positive, got {self.m}")
+        if not (math.isfinite(self.lT_y) and self.lT_y > 0.0):
+            raise BadInputError(f"Airframe.lT_y must be positive, got {self.lT_y}")
+
+    @classmethod
+    def from_geometry(cls, geo: Mapping[str, Any]) -> Airframe:
+        """Build from the output of :func:`~daimyo_mdao.components.geometry.mass.geometry_and_mass`.
+
+        Parameters
+        ----------
+        geo : mapping
+            Mass, inertia (tensor or moments) and ``lT_y``.
+
+        Returns
+        -------
+        Airframe
+        """
+        if "inertia" in geo:
+            inertia = np.asarray(geo["inertia"], dtype=float)
+        else:
+            inertia = np.array([
+                [geo["I_xx"], geo.get("I_xy", 0.0), geo.get("I_xz", 0.0)],
+                [geo.get("I_xy", 0.0), geo["I_yy"], geo.get("I_yz", 0.0)],
+                [geo.get("I_xz", 0.0), geo.get("I_yz", 0.0), geo["I_zz"]],
+            ])
+        return cls(m=float(geo["m"]), inertia=inertia, lT_y=float(geo["lT_y"]))
+
+    @classmethod
+    def from_lf(cls, c: Any) -> Airframe:
+        """Build from low-fidelity coefficients (diagonal inertia)."""
+        return cls(m=float(c.m), inertia=np.diag([c.I_xx, c.I_yy, c.I_zz]), lT_y=float(c.lT_y))
+
+
+class AeroModel(Protocol):
+    """Interface of an aerodynamic model the emulator can fly with."""
+
+    def force_torque(
+        self, v_local: np.ndarray, omega_local: np.ndarray, delta: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Aerodynamic force and moment about the cog, body frame, thrust excluded.
+
+        Parameters
+        ----------
+        v_local : ndarray
+            ``(n, 3)`` air-relative velocity in the body frame [m/s].
+        omega_local : ndarray
+            ``(n, 3)`` body rates [rad/s].
+        delta : ndarray
+            ``(n, 2)`` elevon deflections (delta1 right, delta2 left) [rad].
+
+        Returns
+        -------
+        tuple of ndarray
+            ``(f_aero_local (n, 3) [N], tau_aero_local (n, 3) [N m])``.
+        """
+        ...
+
+
+@dataclass(frozen=True)
+class CrashBounds:
+    """Limits beyond which an emulated flight counts as crashed.
+
+    Parameters
+    ----------
+    ground_z : float
+        Ground strike below this altitude [m]; ``-inf`` (default): no ground. The
+        paper's four missions are manoeuvres in their own frames whose ``z = 0`` is
+        not the ground: the take-off ends in level flight at 27 m/s at ``z = 0``,
+        the landing starts there in level flight and climbs 18 m to the hover
+        point, so a ground at ``z = 0`` would call a few decimetres of sink in
+        level flight a crash (it did: landing flights failed 0.6 s after their
+        start, 1 m below the start altitude). Set it for missions flown over a
+        known ground; the position error bound catches a dive in the others.
+    max_attitude_error : float
+        Departure: geodesic angle between flown and reference attitude [rad]
+        (90 deg: the wing no longer produces lift in the intended direction).
+    max_rate : float
+        Largest body-rate component [rad/s] (20 rad/s; the references stay
+        below 2 rad/s, a tumbling vehicle exceeds it within a fraction of a second).
+    max_position_error : float
+        Distance from the reference position [m] (20 m: a fifth of the
+        missions' 100 m extent; further away the mission is not flown). The
+        low-fidelity references glide with zero thrust in parts of the
+        landing, where a vehicle with less drag than the model cannot brake:
+        it overshoots along the track by several metres without being in any
+        danger, which a tighter bound would count as a crash.
+    """
+
+    ground_z: float = -math.inf
+    max_attitude_error: float = math.radians(90.0)
+    max_rate: float = 20.0
+    max_position_error: float = 20.0
+
+
+@dataclass(frozen=True)
+class EmulatorSettings:
+    """Numerical settings of the emulator.
+
+    Parameters
+    ----------
+    control_rate : float
+        Controller sampling rate [Hz] (the paper's 100 Hz).
+    substeps : int
+        Runge-Kutta 4 steps per control period (1: accurate to < 0.1 % in the
+        thrust integral, see the module notes).
+    hold : str
+        ``"foh"``: one-sample delay and first-order hold (the paper's);
+        ``"zoh"``: the command is applied at once and held (ideal, for studies).
+    integrator : str
+        ``"rk4"``: the vectorised fixed-step Runge-Kutta 4 (default);
+        ``"scipy"``: ``scipy.integrate.solve_ivp`` (adaptive RK45, ``rtol``)
+        flight by flight and period by period -- a reference for accuracy
+        checks and the baseline of ``benchmarks/emulator.py``, not for use.
+    rtol : float
+        Relative tolerance of the ``"scipy"`` integrator (absolute: ``rtol``
+        times 1e-3).
+    """
+
+    control_rate: float = 100.0
+    substeps: int = 1
+    hold: str = "foh"
+    integrator: str = "rk4"
+    rtol: float = 1e-8
+
+    def __post_init__(self):
+        """Validate."""
+        if not (self.control_rate > 0.0 and math.isfinite(self.control_rate)):
+            raise BadInputError("EmulatorSettings.control_rate must be positive")
+        if int(self.substeps) != self.substeps or self.substeps < 1:
+            raise BadInputError("EmulatorSettings.substeps must be a positive integer")
+        if self.hold not in ("foh", "zoh"):
+            raise BadInputError("EmulatorSettings.hold must be 'foh' or 'zoh'")
+        if self.integrator not in ("rk4", "scipy"):
+            raise BadInputError("EmulatorSettings.integrator must be 'rk4' or 'scipy'")
+
+    @property
+    def dt(self) -> float:
+        """Control period [s]."""
+        return 1.0 / self.control_rate
+
+
+class Measurement(NamedTuple):
+    """State estimate handed to the controller, component-first ``(k, n)``."""
+
+    p: np.ndarray      #: (3, n) position
+    R: np.ndarray      #: (3, 3, n) attitude (local to global)
+    v: np.ndarray      #: (3, n) global (ground) velocity
+    omega: np.ndarray  #: (3, n) body rates
+    v_air: np.ndarray  #: (3, n) air-relative velocity in the global frame (air data)
+
+
+class Controller(Protocol):
+    """Interface of a feedback law flown by the emulator (see ``controller.py``)."""
+
+    def reset(self, gains: np.ndarray, ref: ReferenceSample) -> dict[str, np.ndarray]:
+        """Return the controller state of ``n`` flights (arrays with the flight axis last)."""
+        ...
+
+    def command(self, meas: Measurement, ref: ReferenceSample, ref_next: ReferenceSample,
+                gains: np.ndarray, state: dict[str, np.ndarray]) -> np.ndarray:
+        """Return the saturated command ``(4, n)``; update ``state`` in place."""
+        ...
+
+
+class OpenLoopController:
+    """Plays back the reference inputs (no feedback); for tests and as a baseline."""
+
+    def reset(self, gains: np.ndarray, ref: ReferenceSample) -> dict[str, np.ndarray]:
+        """No state."""
+        return {}
+
+    def command(self, meas, ref, ref_next, gains, state) -> np.ndarray:
+        """Return the reference input at the next sample (reached there by the hold)."""
+        return ref_next.u.copy()
+
+
+@dataclass(frozen=True, eq=False)
+class FlightResult:
+    """Outcome of a batch of emulated flights, arrays shaped ``(missions, samples, gains)``.
+
+    Integrals of failed flights are NaN.
+
+    Attributes
+    ----------
+    success : ndarray of bool
+    crash_reason : ndarray of int
+        Codes of :data:`CRASH_REASONS` (0 = flew).
+    crash_time : ndarray
+        Time of the crash [s] (NaN if none).
+    thrust_integral : ndarray
+        ``int_0^T (T1 + T2) dt`` of the applied inputs [N s] (l_CDP, Eq. l_CDP).
+    state_error_integral : ndarray
+        ``int_0^T |xi* - xi|^2 dt`` with the attitude part the rotation vector of
+        ``R*^T R`` (branch-free); trapezoid on the 100 Hz samples.
+    input_rate_integral : ndarray
+        ``int_0^T |du/dt|^2 dt`` of the applied (piecewise linear) inputs.
+    rms_position_error, max_position_error : ndarray
+        Over the samples ``t_k <= T`` [m].
+    rms_attitude_error, max_attitude_error : ndarray
+        Geodesic angle between flown and reference attitude [rad].
+    final_position_error : ndarray
+        At ``t = T`` (last sample) [m].
+    t : list of ndarray
+        Per mission, sample times ``(K_m + 1,)`` (only with ``record=True``).
+    xi, u : list of ndarray
+        Per mission, flown states ``(S, G, K_m + 1, 12)`` (Euler angles on the
+        reference's branch) and applied inputs ``(S, G, K_m + 1, 4)`` (only with
+        ``record=True``); a crashed flight's rows after its crash sample are NaN.
+    v_air : list of ndarray
+        Per mission, the air-relative velocity in the body frame ``(S, G, K_m + 1, 3)``
+        (wind and gusts included; only with ``record=True``).
+    n_flight_steps : int
+        Control periods simulated (flights x steps), for speed figures.
+    """
+
+    success: np.ndarray
+    crash_reason: np.ndarray
+    crash_time: np.ndarray
+    thrust_integral: np.ndarray
+    state_error_integral: np.ndarray
+    input_rate_integral: np.ndarray
+    rms_position_error: np.ndarray
+    max_position_error: np.ndarray
+    rms_attitude_error: np.ndarray
+    max_attitude_error: np.ndarray
+    final_position_error: np.ndarray
+    n_flight_steps: int = 0
+    t: list = field(default_factory=list)
+    xi: list = field(default_factory=list)
+    u: list = field(default_factory=list)
+    v_air: list = field(default_factory=list)
+
+    @property
+    def all_success(self) -> bool:
+        """True when every flight flew."""
+        return bool(np.all(self.success))
+
+    def crash_summary(self) -> str:
+        """One line naming the failed flights' reasons (empty if none)."""
+        bad = ~self.success
+        if not np.any(bad):
+            return ""
+        reasons, counts = np.unique(self.crash_reason[bad], return_counts=True)
+        parts = [f"{c} x {CRASH_REASONS[int(r)]}" for r, c in zip(reasons, counts)]
+        return f"{int(bad.sum())} of {bad.size} flights failed: " + ", ".join(parts)

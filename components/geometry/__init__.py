@@ -1,0 +1,1 @@
+"""The XDSM's geometry and mass block: planform, mass, cog, inertia and lever arms."""
