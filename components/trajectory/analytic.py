@@ -7,43 +7,18 @@ smooth flat output, e.g. the cubic Hermite polynomials of the pre-problem.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
 
-
-@dataclass(frozen=True, eq=False)
-class FlatReference:
-    """A reference trajectory with the fields the emulator reads (see :class:`ReferenceLike`).
-
-    ``flat_ocp.ReferenceTrajectory`` is the optimised counterpart; this one is
-    built from any smooth flat output by :func:`reference_from_flat_output`.
-    """
-
-    mission: str
-    t: np.ndarray
-    xi: np.ndarray
-    u: np.ndarray
-    acc: np.ndarray
-    omega_dot: np.ndarray
-    T: float
-    thrust_integral: float
-
-    def to_arrays(self) -> dict[str, np.ndarray]:
-        """Fixed-shape arrays, as ``flat_ocp.ReferenceTrajectory.to_arrays``."""
-        d = {k: np.asarray(getattr(self, k), dtype=float) for k in ("t", "xi", "u", "acc",
-                                                                     "omega_dot")}
-        d["T"] = np.array([self.T])
-        d["thrust_integral"] = np.array([self.thrust_integral])
-        return d
+from daimyo_mdao.components.trajectory.reference import ReferenceTrajectory
 
 
 def reference_from_flat_output(
     t: np.ndarray, pos: np.ndarray, vel: np.ndarray, acc: np.ndarray, jerk: np.ndarray,
     snap: np.ndarray, psi: np.ndarray, psi_dot: np.ndarray, psi_ddot: np.ndarray,
     coefficients: Any, mission: str = "custom",
-) -> FlatReference:
+) -> ReferenceTrajectory:
     """State, input and derivatives along a flat output through the flat maps (Appendix A).
 
     Parameters
@@ -61,7 +36,7 @@ def reference_from_flat_output(
 
     Returns
     -------
-    FlatReference
+    ReferenceTrajectory
     """
     from daimyo_mdao.components.trajectory.flat_casadi import flat_to_state_input
 
@@ -70,7 +45,7 @@ def reference_from_flat_output(
     t = np.asarray(t, dtype=float)
     thrust = u[:, 0] + u[:, 1]
     integral = float(np.sum(0.5 * np.diff(t) * (thrust[1:] + thrust[:-1])))
-    return FlatReference(mission=mission, t=t, xi=xi, u=u, acc=np.asarray(acc, dtype=float),
+    return ReferenceTrajectory(mission=mission, t=t, xi=xi, u=u, acc=np.asarray(acc, dtype=float),
                          omega_dot=extras["omega_dot"], T=float(t[-1]),
                          thrust_integral=integral)
 
@@ -80,7 +55,7 @@ def hermite_reference(
     T: float, coefficients: Any, psi0: float = 0.0, psi1: float = 0.0,
     psi_dot0: float = 0.0, psi_dot1: float = 0.0, n_nodes: int = 201,
     mission: str = "custom",
-) -> FlatReference:
+) -> ReferenceTrajectory:
     """Build a reference along cubic Hermite flat outputs between boundary states.
 
     The paper's boundary-condition pre-problem (Eq. bc) uses such third-order
@@ -104,7 +79,7 @@ def hermite_reference(
 
     Returns
     -------
-    FlatReference
+    ReferenceTrajectory
     """
     t = np.linspace(0.0, float(T), int(n_nodes))
     s = t / T

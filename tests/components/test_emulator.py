@@ -26,12 +26,13 @@ from daimyo_mdao.components.flight.emulator_types import (
     OpenLoopController,
 )
 from daimyo_mdao.components.flight.plant import LFAeroModel
-from daimyo_mdao.components.trajectory.analytic import FlatReference, hermite_reference
+from daimyo_mdao.components.trajectory.analytic import hermite_reference
 from daimyo_mdao.components.trajectory.lf_model import (
     LFCoefficients,
     lf_force_torque,
     rotation_matrix,
 )
+from daimyo_mdao.components.trajectory.reference import ReferenceTrajectory
 from daimyo_mdao.errors import BadInputError
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -78,7 +79,7 @@ def hover_reference(T=1.0, z=10.0, thrust=0.0, n=51):
     u = np.zeros((n, 4))
     u[:, :2] = 0.5 * thrust
     zeros = np.zeros((n, 3))
-    return FlatReference("hover", t, xi, u, zeros, zeros, float(T), float(thrust * T))
+    return ReferenceTrajectory("hover", t, xi, u, zeros, zeros, float(T), float(thrust * T))
 
 
 def trim_cruise(V=27.0, T=2.0, n=101):
@@ -96,7 +97,7 @@ def trim_cruise(V=27.0, T=2.0, n=101):
     u = np.zeros((n, 4))
     u[:, :2] = 0.5 * thrust
     zeros = np.zeros((n, 3))
-    return FlatReference("cruise", t, xi, u, zeros, zeros, float(T), float(thrust * T))
+    return ReferenceTrajectory("cruise", t, xi, u, zeros, zeros, float(T), float(thrust * T))
 
 
 def lf_emulator(disturbances=None, controller=None, **kw):
