@@ -39,8 +39,8 @@ from daimyo_mdao.components.flight.disturbances import Disturbances  # noqa: E40
 from daimyo_mdao.components.flight.emulator import Emulator  # noqa: E402
 from daimyo_mdao.components.flight.emulator_types import Airframe, EmulatorSettings  # noqa: E402
 from daimyo_mdao.components.flight.plant import LFAeroModel  # noqa: E402
-from daimyo_mdao.components.flight.tuning import MISSIONS  # noqa: E402
 from daimyo_mdao.components.trajectory.lf_model import LFCoefficients  # noqa: E402
+from daimyo_mdao.components.trajectory.missions import MISSION_NAMES as MISSIONS  # noqa: E402
 from daimyo_mdao.components.trajectory.solve import solve_mission  # noqa: E402
 
 GAINS = np.array([2000.0, 40.0, 2000.0, 0.2, 1.0, 0.1])

@@ -152,7 +152,8 @@ def _as_float_map(obj: Mapping[str, Any], names: tuple[str, ...], what: str) -> 
     return out
 
 
-def load_design(spec: str | Path, check_bounds: bool = True) -> dict[str, float]:
+def load_design(spec: str | Path, check_bounds: bool = True,
+                variables: Mapping[str, VariableSpec] | None = None) -> dict[str, float]:
     """Load and validate a design: a preset name or a JSON file of the 12 variables.
 
     Parameters
@@ -161,7 +162,9 @@ def load_design(spec: str | Path, check_bounds: bool = True) -> dict[str, float]
         ``baseline``, ``design1`` or the path of a JSON object with the 12
         design variables by name (m, deg, -). Unknown or missing keys are errors.
     check_bounds : bool
-        Also enforce the paper's bounds (default True).
+        Also enforce the bounds (default True).
+    variables : mapping, optional
+        Specifications and bounds (default: the paper's, :data:`DESIGN_VARIABLES`).
 
     Returns
     -------
@@ -178,7 +181,7 @@ def load_design(spec: str | Path, check_bounds: bool = True) -> dict[str, float]
                 "or give a JSON file"
             )
         design = _as_float_map(_read_json_object(path, "design"), DESIGN_VARIABLE_NAMES, "design")
-    validate_design(design, check_bounds=check_bounds)
+    validate_design(design, check_bounds=check_bounds, variables=variables)
     return design
 
 
@@ -212,7 +215,8 @@ def load_gains(spec: str | Path) -> dict[str, float]:
     return gains
 
 
-def validate_design(design: Mapping[str, float], check_bounds: bool = True) -> None:
+def validate_design(design: Mapping[str, float], check_bounds: bool = True,
+                    variables: Mapping[str, VariableSpec] | None = None) -> None:
     """Refuse a design that is non-finite, out of bounds or geometrically impossible.
 
     Parameters
@@ -220,8 +224,10 @@ def validate_design(design: Mapping[str, float], check_bounds: bool = True) -> N
     design : mapping
         The 12 design variables (m, deg, -).
     check_bounds : bool
-        Also enforce the paper's bounds (default True). The geometric rules
-        always apply.
+        Also enforce the bounds (default True). The geometric rules always apply.
+    variables : mapping, optional
+        The variables' specifications and bounds (default :data:`DESIGN_VARIABLES`,
+        the paper's; a problem file gives its own).
 
     Raises
     ------
@@ -235,7 +241,7 @@ def validate_design(design: Mapping[str, float], check_bounds: bool = True) -> N
         if not math.isfinite(v):
             raise BadInputError(f"design variable {n} is not finite ({v})")
     if check_bounds:
-        for n, s in DESIGN_VARIABLES.items():
+        for n, s in (DESIGN_VARIABLES if variables is None else variables).items():
             v = float(design[n])
             tol = 1e-9 * max(1.0, abs(s.upper - s.lower))
             if not (s.lower - tol <= v <= s.upper + tol):

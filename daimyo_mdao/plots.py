@@ -27,6 +27,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from daimyo_mdao.pareto import pareto_indices
+
 #: Resolution of the PNG files [dots per inch].
 PNG_DPI = 150
 
@@ -70,7 +72,7 @@ def plot_pareto(
     evaluated_means: Sequence[float],
     evaluated_variances: Sequence[float],
     success_mask: Sequence[bool],
-    pareto_idx: Sequence[int],
+    pareto_idx: Sequence[int] | None,
     baseline: tuple[float, float] | None,
     path: str | Path,
     labels: Sequence[str] | None = None,
@@ -90,8 +92,9 @@ def plot_pareto(
         Objectives of every evaluated design (NaN allowed for failed ones).
     success_mask : sequence of bool
         Whether each evaluation succeeded.
-    pareto_idx : sequence of int
-        Indices (into the evaluated arrays) of the Pareto designs.
+    pareto_idx : sequence of int or None
+        Indices (into the evaluated arrays) of the Pareto designs; None: the
+        non-dominated successful designs (:func:`daimyo_mdao.pareto.pareto_indices`).
     baseline : (float, float) or None
         ``(mean, variance)`` of the baseline design.
     path : str or Path
@@ -112,12 +115,16 @@ def plot_pareto(
     mean = np.asarray(evaluated_means, dtype=float).ravel()
     var = np.asarray(evaluated_variances, dtype=float).ravel()
     ok = np.asarray(success_mask, dtype=bool).ravel()
-    idx = np.asarray(pareto_idx, dtype=int).ravel()
     if not (mean.shape == var.shape == ok.shape):
         raise ValueError(
             f"means ({mean.size}), variances ({var.size}) and success_mask ({ok.size}) "
             "must have the same length"
         )
+    if pareto_idx is None:
+        objs = np.column_stack([mean, var])
+        objs[~ok] = np.nan  # failed designs are never Pareto designs
+        pareto_idx = pareto_indices(objs)
+    idx = np.asarray(pareto_idx, dtype=int).ravel()
     if idx.size and (idx.min() < 0 or idx.max() >= mean.size):
         raise ValueError("pareto_idx holds an index outside the evaluated designs")
     if labels is not None and len(labels) != idx.size:
@@ -372,7 +379,10 @@ def plot_convergence(
     Parameters
     ----------
     hypervolume_per_iteration : sequence of float
-        Dominated hypervolume after each iteration (NaN before the first success).
+        Dominated hypervolume after each iteration (NaN before the first success), as
+        :func:`daimyo_mdao.pareto.hypervolume_history` gives it: ``summary.json``'s
+        ``hypervolume_history`` (one value per evaluation, in the objectives' units)
+        or the driver's ``hypervolume_history`` (one per BO iteration).
     best_values : mapping or array
         Best value of each objective so far, per iteration: a mapping
         name -> sequence, or an array of shape (n_iterations, n_objectives).

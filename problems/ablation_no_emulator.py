@@ -60,12 +60,10 @@ import openmdao.api as om
 from daimyo_mdao.components.flight.disturbances import Disturbances
 from daimyo_mdao.drivers import DaimyoBODriver
 from daimyo_mdao.problems.budget import Budget
-from daimyo_mdao.problems.daimyo_tailsitter import (
-    OBJECTIVES,
-    add_design_blocks,
-    add_design_variables,
-)
+from daimyo_mdao.problems.daimyo_tailsitter import add_design_variables
 from daimyo_mdao.problems.emulator_check import emulator_check
+from daimyo_mdao.problems.evaluation import OBJECTIVES, DesignEvaluationGroup
+from daimyo_mdao.problems.problem_spec import ProblemSpec, problem_for
 from daimyo_mdao.problems.study_tools import (
     design_key,
     new_figure,
@@ -74,7 +72,7 @@ from daimyo_mdao.problems.study_tools import (
     save_figure,
     write_json,
 )
-from daimyo_mdao.problems.tailsitter_architecture import MISSION_NAMES, mission_subsystem_names
+from daimyo_mdao.problems.tailsitter_architecture import MISSION_NAMES
 
 #: Name stored in ``run.json``.
 PROBLEM_NAME = "ablation_no_emulator"
@@ -86,26 +84,14 @@ CHECKS_FILE = "emulator_checks.json"
 PLOT_NAME = "ablation_no_emulator"
 
 
-def add_reference_thrust(model: om.Group, missions: Sequence[str]) -> None:
-    """Add ``reference_thrust``: the OCPs' reference thrust integrals summed over the missions."""
-    missions = tuple(missions)
-    expr = "reference_thrust = " + " + ".join(missions)
-    kwargs: dict[str, Any] = {m: {"units": "N*s", "val": 0.0} for m in missions}
-    kwargs["reference_thrust"] = {"units": "N*s", "val": 0.0}
-    model.add_subsystem("reference", om.ExecComp(expr, **kwargs),
-                        promotes_outputs=["reference_thrust"])
-    for m in missions:
-        _, ocp = mission_subsystem_names(m)
-        model.connect(f"{ocp}.thrust_integral", f"reference.{m}")
-
-
 def build_problem(
     budget: Budget | None = None,
     seed: int = 0,
     *,
-    missions: Sequence[str] = MISSION_NAMES,
+    missions: Sequence[str] | None = None,
     disturbances: Disturbances | None = None,
     verbose: bool = True,
+    problem: ProblemSpec | None = None,
 ) -> om.Problem:
     """Assemble the nested co-design without the reality emulator.
 
@@ -115,25 +101,30 @@ def build_problem(
         Run budget (default :meth:`Budget.quick`), as for the DAIMYO problem.
     seed : int
         Seed of the outer BO, the inner BO and the common random numbers.
-    missions : sequence of str
-        Missions flown (default: all four).
+    missions : sequence of str, optional
+        Missions flown (default: the problem's).
     disturbances : Disturbances, optional
-        Stochasticity of the closed loop (default: the documented defaults).
+        Stochasticity of the closed loop (default: the problem's).
     verbose : bool
         Progress of the outer BO on stderr.
+    problem : ProblemSpec, optional
+        The co-design problem (default: the paper's tail-sitter).
 
     Returns
     -------
     om.Problem
         Not set up; the driver is a two-objective :class:`DaimyoBODriver`
-        over the 12 design variables; the model's flights use the
-        low-fidelity plant (``aero="lf"``).
+        over the design variables; the model (the design evaluation) flies the
+        low-fidelity plant (``aero="lf"``) and sums the references' thrust
+        integrals (``reference_thrust``).
     """
-    budget = Budget.quick() if budget is None else budget
-    prob = om.Problem(reports=False, name=PROBLEM_NAME)
-    add_design_blocks(prob.model, budget, seed, missions, disturbances, aero="lf")
-    add_reference_thrust(prob.model, missions)
-    add_design_variables(prob.model)
+    problem = problem_for(problem, missions)
+    budget = problem.budget if budget is None else budget
+    model = DesignEvaluationGroup(problem=problem, budget=budget, seed=seed, aero="lf",
+                                  disturbances=disturbances, reference_thrust=True)
+    model.set_fixed_design()
+    prob = om.Problem(model, reports=False, name=PROBLEM_NAME)
+    add_design_variables(prob.model, problem)
     for obj in OBJECTIVES:
         prob.model.add_objective(obj)
     prob.driver = DaimyoBODriver(
@@ -365,3 +356,4 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+

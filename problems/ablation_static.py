@@ -64,21 +64,20 @@ from typing import Any, Sequence
 import numpy as np
 import openmdao.api as om
 
-from daimyo_mdao.components.aero.comp import AVLAeroComp
-from daimyo_mdao.components.aero.options import AeroOptions
 from daimyo_mdao.components.design import (
     DESIGN_VARIABLE_NAMES,
     DESIGN_VARIABLES,
     preset_design,
 )
 from daimyo_mdao.components.flight.disturbances import Disturbances
-from daimyo_mdao.components.geometry.comp import GeometryMassComp
 from daimyo_mdao.components.geometry.mass import geometry_and_mass
 from daimyo_mdao.drivers import DaimyoBODriver
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.daimyo_tailsitter import add_design_variables
 from daimyo_mdao.problems.emulator_check import emulator_check
+from daimyo_mdao.problems.evaluation import add_geometry_and_aero, aero_options
+from daimyo_mdao.problems.problem_spec import ProblemSpec
 from daimyo_mdao.problems.study_tools import (
     design_key,
     new_figure,
@@ -107,15 +106,12 @@ def baseline_mass() -> float:
     return float(geometry_and_mass(preset_design("baseline"))["m"])
 
 
-def add_static_blocks(model: om.Group, seed: int = 0, aero_doe: int = STATIC_AERO_DOE) -> None:
+def add_static_blocks(model: om.Group, seed: int = 0, aero_doe: int = STATIC_AERO_DOE,
+                      problem: ProblemSpec | None = None) -> None:
     """Add geometry and mass, the AVL aero block and ``L_over_D = C_L_star / C_D_star``."""
-    model.add_subsystem("geometry", GeometryMassComp(),
-                        promotes_inputs=list(DESIGN_VARIABLE_NAMES))
-    model.add_subsystem("aero", AVLAeroComp(aero_options=AeroOptions(n_doe=aero_doe, seed=seed)))
-    for n in ("x_le", "y_le", "z_le", "chord", "twist", "S", "b", "c", "x_cog", "z_cog",
-              "ldelta_x", "ldelta_y"):
-        model.connect(f"geometry.{n}", f"aero.{n}")
-    model.connect("f_con", "aero.f_con")
+    problem = ProblemSpec.paper() if problem is None else problem
+    add_geometry_and_aero(model, problem, aero_options(problem, aero_doe, seed),
+                          lf_coefficients=False)
     model.add_subsystem("efficiency", om.ExecComp(
         "L_over_D = C_L_star / C_D_star", L_over_D={"val": 1.0, "desc": "Trimmed C_L/C_D"},
         C_L_star={"val": 0.3}, C_D_star={"val": 0.02}), promotes_outputs=["L_over_D"])

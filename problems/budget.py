@@ -151,11 +151,28 @@ class Budget:
             data: dict[str, Any] = tomllib.loads(raw.decode("utf-8"))
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise BadInputError(f"budget file {str(path)!r} is not valid TOML: {exc}") from None
+        data.setdefault("name", path.stem)
+        return cls.from_mapping(data, where=repr(str(path)))
+
+    @classmethod
+    def from_mapping(cls, data: dict[str, Any], where: str = "the budget") -> "Budget":
+        """Build a budget from field names (unknown fields are bad input).
+
+        Parameters
+        ----------
+        data : dict
+            Field name -> value (a TOML table).
+        where : str
+            Where the fields come from, for the error message.
+
+        Returns
+        -------
+        Budget
+        """
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
-            raise BadInputError(f"unknown budget field(s) in {str(path)!r}: {', '.join(unknown)}")
-        data.setdefault("name", path.stem)
+            raise BadInputError(f"unknown budget field(s) in {where}: {', '.join(unknown)}")
         return cls(**data)
 
     def to_dict(self) -> dict[str, Any]:

@@ -1,24 +1,20 @@
 """Does a design fly in the reality emulator? The check the ablations end with.
 
 For one design (the 12 variables) and a :class:`~daimyo_mdao.problems.budget.Budget`
-this runs the same blocks, settings and seeds as one design evaluation of
-``problems/daimyo_tailsitter.py`` (:func:`~daimyo_mdao.problems.daimyo_tailsitter.add_design_blocks`
-with ``aero="hf"``), but as plain calls, so that it can report *why* a design
-fails and how well it tracks where it flies:
+this runs the design evaluation of the DAIMYO problem
+(:class:`~daimyo_mdao.problems.evaluation.Evaluator`: the same blocks, settings and
+seeds as the outer loop), so that it can report *why* a design fails and how well it
+tracks where it flies:
 
-1. geometry and mass, the AVL aero block (``AeroOptions(n_doe=budget.aero_doe,
-   seed=seed)``: phi-theory K's, trim, the HF kriging surrogates);
-2. the reference trajectory of each mission (pre-problem and flat OCP on the
-   low-fidelity model, ``budget.trajectory_nodes`` export nodes);
-3. optionally, given gains (e.g. those tuned on the low-fidelity plant) flown
+1. geometry and mass, the AVL aero block (phi-theory K's, trim, the HF kriging
+   surrogates) and the reference trajectory of each mission (pre-problem and
+   flat OCP on the low-fidelity model);
+2. optionally, given gains (e.g. those tuned on the low-fidelity plant) flown
    as they are in the emulator;
-4. the FCP: the gains tuned in the emulator with the design loop's tuning
-   budget (:func:`~daimyo_mdao.problems.daimyo_tailsitter.tuning_settings`,
-   the nested single-objective BO of :mod:`~daimyo_mdao.components.flight.tuning`);
-5. the tuned gains flown over ``budget.n_samples`` Monte Carlo samples of
-   every mission (common random numbers, the ``flight`` block's seed and
-   mission keys), giving the mean and variance (Eq. UP) of the summed thrust
-   integral.
+3. the FCP: the gains tuned in the emulator with the design loop's tuning
+   budget, then flown over ``budget.n_samples`` Monte Carlo samples of every
+   mission (common random numbers, the ``flight`` block's seed and mission
+   keys), giving the mean and variance (Eq. UP) of the summed thrust integral.
 
 A design *flies* when step 4 finds gains with which every sample of every
 mission flew in the tuning, and every flight of step 5 flew too.
@@ -35,12 +31,13 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-import openmdao.api as om
 
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, GAIN_NAMES
+from daimyo_mdao.components.trajectory.missions import mission_stream_ids
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.problems.budget import Budget
-from daimyo_mdao.problems.tailsitter_architecture import MISSION_NAMES
+from daimyo_mdao.problems.evaluation import DesignEvaluation, Evaluator, emulator_settings
+from daimyo_mdao.problems.problem_spec import ProblemSpec, problem_for
 
 #: Per-mission metrics of a flight record (SI: m, rad, N s).
 MISSION_METRICS: tuple[str, ...] = (
@@ -92,8 +89,9 @@ def _float(v: Any) -> float | None:
 
 
 def design_models(design: Mapping[str, float], budget: Budget, seed: int = 0,
-                  missions: Sequence[str] = MISSION_NAMES) -> DesignModels:
-    """Run the geometry, aero and trajectory blocks of one design.
+                  missions: Sequence[str] | None = None,
+                  problem: ProblemSpec | None = None) -> DesignModels:
+    """Run the geometry, aero and trajectory blocks of one design (the design evaluation's).
 
     Parameters
     ----------
@@ -103,8 +101,10 @@ def design_models(design: Mapping[str, float], budget: Budget, seed: int = 0,
         ``aero_doe`` and ``trajectory_nodes`` are used.
     seed : int
         Seed of the aero DoE (as in the design loop).
-    missions : sequence of str
-        Missions to solve.
+    missions : sequence of str, optional
+        Missions to solve (default: the problem's).
+    problem : ProblemSpec, optional
+        The co-design problem (default: the paper's tail-sitter).
 
     Returns
     -------
@@ -113,51 +113,20 @@ def design_models(design: Mapping[str, float], budget: Budget, seed: int = 0,
     Raises
     ------
     StageFailure
-        ``stage="aero"`` or ``"trajectory"`` (``details["trajectories"]`` then
-        holds each mission's outcome).
+        ``stage="aero"`` or ``"trajectory"``.
     """
-    from daimyo_mdao.components.aero.analysis import aero_analysis
-    from daimyo_mdao.components.aero.options import AeroOptions
-    from daimyo_mdao.components.flight.emulator_types import Airframe
-    from daimyo_mdao.components.geometry.mass import geometry_and_mass
-    from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
-    from daimyo_mdao.components.trajectory.solve import solve_mission_full
-
-    design = {n: float(design[n]) for n in DESIGN_VARIABLE_NAMES}
-    geom = geometry_and_mass(design)
-    try:
-        aero = aero_analysis(design, AeroOptions(n_doe=budget.aero_doe, seed=seed))
-    except om.AnalysisError as exc:
-        raise StageFailure("aero", str(exc)) from None
-    try:
-        coeffs = LFCoefficients.from_mapping(
-            {**{n: float(geom[n]) for n in ("m", "I_xx", "I_yy", "I_zz", "lT_y")},
-             **aero.lf_coefficients_mapping()})
-    except BadInputError as exc:
-        raise StageFailure("aero", f"invalid low-fidelity coefficients: {exc}") from None
-    refs, trajectories, failed = [], {}, []
-    for name in missions:
-        try:
-            sol = solve_mission_full(name, coeffs, ref_nodes=budget.trajectory_nodes,
-                                     raise_on_failure=False)
-        except om.AnalysisError as exc:  # the pre-problem itself failed
-            trajectories[name] = {"success": False, "message": str(exc)}
-            failed.append(name)
-            continue
-        trajectories[name] = {"success": bool(sol.success), "message": sol.message,
-                              "T": float(sol.reference.T),
-                              "thrust_integral": _float(sol.reference.thrust_integral)}
-        if not sol.success:
-            failed.append(name)
-        refs.append(sol.reference)
-    if failed:
-        raise StageFailure("trajectory", f"trajectory of {', '.join(failed)} failed",
-                           {"trajectories": trajectories})
-    return DesignModels(design=design, geometry=geom, aero=aero, coefficients=coeffs,
-                        references=refs, airframe=Airframe.from_geometry(geom))
+    problem = problem_for(problem, missions)
+    res = Evaluator(problem, budget, seed, through="trajectory").evaluate(design)
+    if not res.success:
+        raise StageFailure(res.stage or "other", res.error or "")
+    return DesignModels(design=dict(res.design), geometry=res.geometry_values, aero=res.aero,
+                        coefficients=res.coefficients, references=res.references,
+                        airframe=res.airframe)
 
 
-def emulator(models: DesignModels, aero: str = "hf", disturbances: Any = None) -> Any:
+
+def emulator(models: DesignModels, aero: str = "hf", disturbances: Any = None,
+             problem: ProblemSpec | None = None) -> Any:
     """Build the emulator of a design exactly as the ``flight`` block builds it.
 
     Parameters
@@ -168,33 +137,29 @@ def emulator(models: DesignModels, aero: str = "hf", disturbances: Any = None) -
         ``"hf"``: the AVL surrogates (the reality emulator, controller on the
         aero block's trim schedule); ``"lf"``: the phi-theory model (no trim).
     disturbances : Disturbances, optional
-        Stochasticity (default: the documented defaults).
+        Stochasticity (default: the problem's).
+    problem : ProblemSpec, optional
+        Its actuator limits (default: the paper's).
 
     Returns
     -------
     Emulator
     """
-    from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
-    from daimyo_mdao.components.flight.controller import CascadedController, trim_kwargs
-    from daimyo_mdao.components.flight.disturbances import Disturbances
-    from daimyo_mdao.components.flight.emulator import Emulator
-    from daimyo_mdao.components.flight.emulator_types import CrashBounds, EmulatorSettings
-    from daimyo_mdao.components.flight.plant import LFAeroModel
+    from daimyo_mdao.components.flight.emulator import build_emulator
 
-    settings = EmulatorSettings()
-    if aero == "hf":
-        plant, trim = KrigingAeroModel(models.aero.surrogates), trim_kwargs(models.aero)
-    elif aero == "lf":
-        plant, trim = LFAeroModel(models.coefficients), {}
-    else:
+    if aero not in ("hf", "lf"):
         raise BadInputError(f"aero must be 'hf' or 'lf', got {aero!r}")
-    ctrl = CascadedController(models.coefficients, dt=settings.dt, **trim)
-    dist = Disturbances() if disturbances is None else disturbances
-    return Emulator(plant, models.airframe, ctrl, dist, settings, CrashBounds())
+    problem = ProblemSpec.paper() if problem is None else problem
+    hf = aero == "hf"
+    return build_emulator(models.coefficients, models.airframe,
+                          models.aero.surrogates if hf else None, models.aero if hf else None,
+                          problem.disturbances if disturbances is None else disturbances,
+                          emulator_settings(problem))
 
 
 def flight_record(models: DesignModels, gains: Mapping[str, float], n_samples: int,
-                  seed: int = 0, aero: str = "hf", disturbances: Any = None) -> dict[str, Any]:
+                  seed: int = 0, aero: str = "hf", disturbances: Any = None,
+                  problem: ProblemSpec | None = None) -> dict[str, Any]:
     """Fly one gain set over every mission and sample; report success and tracking.
 
     Parameters
@@ -211,6 +176,8 @@ def flight_record(models: DesignModels, gains: Mapping[str, float], n_samples: i
         Plant, see :func:`emulator`.
     disturbances : Disturbances, optional
         Stochasticity.
+    problem : ProblemSpec, optional
+        Its limits and default disturbances (default: the paper's).
 
     Returns
     -------
@@ -229,10 +196,10 @@ def flight_record(models: DesignModels, gains: Mapping[str, float], n_samples: i
     from daimyo_mdao.components.flight.emulator_types import CRASH_REASONS
     from daimyo_mdao.uncertainty import monte_carlo_moments
 
-    em = emulator(models, aero, disturbances)
+    em = emulator(models, aero, disturbances, problem)
     refs = models.references
     res = em.fly(refs, gains_array(dict(gains)), int(n_samples), int(seed),
-                 mission_ids=list(range(len(refs))))
+                 mission_ids=mission_stream_ids(tuple(r.mission for r in refs)))
     missions = {}
     for m, ref in enumerate(refs):
         ok = res.success[m, :, 0]
@@ -265,72 +232,25 @@ def flight_record(models: DesignModels, gains: Mapping[str, float], n_samples: i
     }
 
 
-def tune_in_emulator(models: DesignModels, budget: Budget, seed: int = 0, aero: str = "hf",
-                     disturbances: Any = None) -> dict[str, Any]:
-    """Tune the gains of a design (the FCP) with the design loop's tuning budget.
-
-    Parameters
-    ----------
-    models : DesignModels
-        The design's blocks.
-    budget : Budget
-        ``tuning_initial``, ``tuning_iterations``, ``tuning_samples``,
-        ``stop_fraction``.
-    seed : int
-        Seed of the tuning BO and of its common random numbers.
-    aero : {"hf", "lf"}
-        Plant the gains are tuned on.
-    disturbances : Disturbances, optional
-        Stochasticity.
-
-    Returns
-    -------
-    dict
-        ``success``, ``gains`` (None on failure), ``fcp_mean``,
-        ``n_candidates``, ``n_failed_candidates``, ``error`` (None on success),
-        ``time_s``.
-    """
-    from daimyo_mdao.components.flight.disturbances import Disturbances
-    from daimyo_mdao.components.flight.tuning import set_flight_inputs, tuning_subproblem
-    from daimyo_mdao.problems.daimyo_tailsitter import tuning_settings
-
-    dist = Disturbances() if disturbances is None else disturbances
-    settings = tuning_settings(budget, seed, dist, aero)
-    refs = models.references
-    surr = models.aero.surrogates if aero == "hf" else None
-    shapes = None if surr is None else {k: np.shape(v) for k, v in surr.to_arrays().items()}
-    comp = tuning_subproblem(int(np.asarray(refs[0].t).size), settings,
-                             tuple(r.mission for r in refs), shapes)
-    outer = om.Problem(reports=False)
-    outer.model.add_subsystem("tuning", comp, promotes=["*"])
-    outer.setup()
-    set_flight_inputs(outer, refs, models.coefficients, models.airframe, surr,
-                      models.aero if aero == "hf" else None)
-    t0 = time.perf_counter()
-    out: dict[str, Any] = {"aero": aero, "success": False, "gains": None, "fcp_mean": None,
-                           "error": None}
-    try:
-        outer.run_model()
-        out["success"] = True
-        out["gains"] = {n: float(v) for n, v in zip(GAIN_NAMES, outer.get_val("gains"))}
-        out["fcp_mean"] = _float(outer.get_val("fcp_mean")[0])
-    except om.AnalysisError as exc:
-        out["error"] = str(exc)
-    out["time_s"] = time.perf_counter() - t0
-    ev = getattr(comp.inner_problem.driver, "evaluated", None)
-    if ev is not None:
-        out["n_candidates"] = int(len(ev))
-        out["n_failed_candidates"] = int(np.sum(~np.asarray(ev.success, dtype=bool)))
-    else:
-        out["n_candidates"] = out["n_failed_candidates"] = None
-    return out
+def _tuning_record(res: DesignEvaluation) -> dict[str, Any]:
+    info = res.tuning or {}
+    tuned = res.stage not in ("aero", "trajectory", "tuning", "geometry")
+    return {"aero": "hf", "success": tuned, "gains": res.gains if tuned else None,
+            "fcp_mean": info.get("fcp_mean") if tuned else None,
+            "error": None if tuned else res.error, "time_s": res.seconds,
+            "n_candidates": info.get("n_candidates"),
+            "n_failed_candidates": info.get("n_failed_candidates")}
 
 
 def emulator_check(design: Mapping[str, float], budget: Budget, seed: int = 0, *,
-                   missions: Sequence[str] = MISSION_NAMES, disturbances: Any = None,
+                   missions: Sequence[str] | None = None, disturbances: Any = None,
                    given_gains: Mapping[str, float] | None = None,
-                   tune: bool = True) -> dict[str, Any]:
+                   tune: bool = True, problem: ProblemSpec | None = None) -> dict[str, Any]:
     """Try to fly a design in the reality emulator; report whether and how it flies.
+
+    The design goes through the design evaluation
+    (:class:`~daimyo_mdao.problems.evaluation.Evaluator`): with ``given_gains``
+    flown as they are, and with the gains tuned in the emulator.
 
     Parameters
     ----------
@@ -340,15 +260,17 @@ def emulator_check(design: Mapping[str, float], budget: Budget, seed: int = 0, *
         The design loop's budget (aero DoE, nodes, tuning budget, samples).
     seed : int
         Seed of every random stream (as in the design loop).
-    missions : sequence of str
-        Missions flown.
+    missions : sequence of str, optional
+        Missions flown (default: the problem's).
     disturbances : Disturbances, optional
-        Stochasticity of the emulator.
+        Stochasticity of the emulator (default: the problem's).
     given_gains : mapping, optional
         Gains to fly as they are first (reported as ``given_gains``), e.g.
         the ones tuned on the low-fidelity plant.
     tune : bool
         Tune the gains in the emulator (the FCP) and fly the tuned gains.
+    problem : ProblemSpec, optional
+        The co-design problem (default: the paper's tail-sitter).
 
     Returns
     -------
@@ -358,22 +280,22 @@ def emulator_check(design: Mapping[str, float], budget: Budget, seed: int = 0, *
         ``"tuning"`` or ``"flight"``: the first block that failed, None when
         it flies); ``error``; ``trajectories`` (per mission: success,
         duration, reference thrust integral); ``given_gains`` (a
-        :func:`flight_record`, when gains were given); ``tuning``
-        (:func:`tune_in_emulator`); ``flight`` (the tuned gains'
-        :func:`flight_record`); ``mean``, ``variance`` (of that flight, None
-        unless it flies); ``m`` (mass) and ``L_over_D`` (trimmed C_L/C_D);
-        ``time_s``.
+        :func:`flight_record`, when gains were given); ``tuning``; ``flight``
+        (the tuned gains' :func:`flight_record`); ``mean``, ``variance`` (of that
+        flight, None unless it flies); ``m`` (mass) and ``L_over_D`` (trimmed
+        C_L/C_D); ``time_s``.
     """
     t0 = time.perf_counter()
+    problem = problem_for(problem, missions)
     out: dict[str, Any] = {
         "variables": {n: float(design[n]) for n in DESIGN_VARIABLE_NAMES}, "flies": False,
         "stage": None, "error": None, "trajectories": None, "tuning": None, "flight": None,
         "mean": None, "variance": None,
     }
     try:
-        models = design_models(design, budget, seed, missions)
+        models = design_models(design, budget, seed, problem=problem)
     except StageFailure as exc:
-        out.update(stage=exc.stage, error=str(exc), trajectories=exc.details.get("trajectories"))
+        out.update(stage=exc.stage, error=str(exc))
         out["time_s"] = time.perf_counter() - t0
         return out
     out["m"] = float(models.geometry["m"])
@@ -383,15 +305,15 @@ def emulator_check(design: Mapping[str, float], budget: Budget, seed: int = 0, *
                     "thrust_integral": _float(r.thrust_integral)} for r in models.references}
     if given_gains is not None:
         out["given_gains"] = flight_record(models, given_gains, budget.n_samples, seed, "hf",
-                                           disturbances)
+                                           disturbances, problem)
     if tune:
-        tuning = tune_in_emulator(models, budget, seed, "hf", disturbances)
-        out["tuning"] = tuning
-        if not tuning["success"]:
-            out.update(stage="tuning", error=tuning["error"])
+        res = Evaluator(problem, budget, seed, disturbances=disturbances).evaluate(design)
+        out["tuning"] = _tuning_record(res)
+        if not out["tuning"]["success"]:
+            out.update(stage="tuning", error=res.error)
         else:
-            flight = flight_record(models, tuning["gains"], budget.n_samples, seed, "hf",
-                                   disturbances)
+            flight = flight_record(models, res.gains, budget.n_samples, seed, "hf",
+                                   disturbances, problem)
             out["flight"] = flight
             out.update(mean=flight["mean"], variance=flight["variance"])
             if flight["success"]:

@@ -7,8 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
+from daimyo_mdao.components.constants import PAPER_LIMITS, ActuatorLimits
 
-def plot_flights(refs: list, result, path: Path, title: str = "", also_pdf: bool = False) -> Path:
+
+def plot_flights(refs: list, result, path: Path, title: str = "", also_pdf: bool = False,
+                 limits: ActuatorLimits = PAPER_LIMITS) -> Path:
     """Draw the paper's results figure: reference (dashed) against flown (solid) per mission.
 
     Rows: position, attitude, body rates, thrust, elevons; one column per
@@ -28,6 +31,8 @@ def plot_flights(refs: list, result, path: Path, title: str = "", also_pdf: bool
         Figure title.
     also_pdf : bool
         Also write the figure as PDF beside it.
+    limits : ActuatorLimits
+        Input limits drawn as dotted lines.
 
     Returns
     -------
@@ -37,7 +42,6 @@ def plot_flights(refs: list, result, path: Path, title: str = "", also_pdf: bool
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from daimyo_mdao.components.constants import DELTA_MAX, T_MAX, T_MIN
 
     if not path.suffix:
         path = path.with_suffix(".png")
@@ -78,9 +82,9 @@ def plot_flights(refs: list, result, path: Path, title: str = "", also_pdf: bool
                 if not is_input and col in (3, 4, 5):
                     ref_col = np.unwrap(ref_col)
                 ax[r].plot(ref.t, ref_col * scale, color=colors[i], lw=1.0, ls="--")
-        for lim in (T_MIN, T_MAX):
+        for lim in (limits.thrust_min, limits.thrust_max):
             ax[3].axhline(lim, color="k", lw=0.6, ls=":")
-        for lim in (-DELTA_MAX, DELTA_MAX):
+        for lim in (-limits.elevon, limits.elevon):
             ax[4].axhline(lim * deg, color="k", lw=0.6, ls=":")
         n_ok = int(np.sum(ok))
         crash = "" if ok[0] else f", sample 0 crashed at {result.crash_time[j, 0, 0]:.2f} s"

@@ -59,12 +59,12 @@ from daimyo_mdao.components.design import (
     DESIGN_VARIABLES,
     GAIN_NAMES,
     preset_design,
-    validate_design,
 )
 from daimyo_mdao.components.flight.disturbances import Disturbances
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.problems.budget import Budget
-from daimyo_mdao.problems.daimyo_tailsitter import OBJECTIVES, add_design_blocks
+from daimyo_mdao.problems.evaluation import OBJECTIVES, DesignEvaluationGroup
+from daimyo_mdao.problems.problem_spec import ProblemSpec, problem_for
 from daimyo_mdao.problems.study_tools import new_figure, progress, save_figure, write_json
 from daimyo_mdao.problems.tailsitter_architecture import MISSION_NAMES
 
@@ -221,8 +221,9 @@ def build_problem(
     method: str = "fullfact",
     ranges: Mapping[str, tuple[float, float]] | None = None,
     base_design: Mapping[str, float] | None = None,
-    missions: Sequence[str] = MISSION_NAMES,
+    missions: Sequence[str] | None = None,
     disturbances: Disturbances | None = None,
+    problem: ProblemSpec | None = None,
 ) -> om.Problem:
     """Assemble the parameter study: the whole inner loop under an ``om.DOEDriver``.
 
@@ -245,10 +246,12 @@ def build_problem(
         Name -> ``(lower, upper)`` of a swept variable (default: the paper's bounds).
     base_design : mapping, optional
         Values of the other variables (default: the baseline design).
-    missions : sequence of str
-        Missions flown (default: all four).
+    missions : sequence of str, optional
+        Missions flown (default: the problem's).
     disturbances : Disturbances, optional
-        Emulator stochasticity.
+        Emulator stochasticity (default: the problem's).
+    problem : ProblemSpec, optional
+        The co-design problem (default: the paper's tail-sitter).
 
     Returns
     -------
@@ -257,18 +260,21 @@ def build_problem(
         swept variables, ``thrust_mean``, ``thrust_variance``,
         ``tuning.gains`` and ``tuning.fcp_mean``.
     """
-    budget = Budget.quick() if budget is None else budget
+    problem = problem_for(problem, missions)
+    budget = problem.budget if budget is None else budget
     rng = check_study(var, levels, var2, method, ranges)
-    base = dict(preset_design("baseline") if base_design is None else base_design)
-    validate_design(base)
+    base = problem.with_design(preset_design("baseline") if base_design is None
+                               else base_design)
+    problem.validate_design(base)
     cases = study_cases(rng, int(levels), method, seed)
-    prob = om.Problem(reports=False, name=PROBLEM_NAME)
-    model = prob.model
-    add_design_blocks(model, budget, seed, missions, disturbances, aero="hf")
+    spec = problem.variable_map
+    model = DesignEvaluationGroup(problem=problem, budget=budget, seed=seed, aero="hf",
+                                  disturbances=disturbances)
+    prob = om.Problem(model, reports=False, name=PROBLEM_NAME)
     for n in DESIGN_VARIABLE_NAMES:
-        model.set_input_defaults(n, val=float(base[n]), units=DESIGN_VARIABLES[n].units)
+        model.set_input_defaults(n, val=float(base[n]), units=spec[n].units)
     for n, (lo, hi) in rng.items():
-        model.add_design_var(n, lower=lo, upper=hi, units=DESIGN_VARIABLES[n].units)
+        model.add_design_var(n, lower=lo, upper=hi, units=spec[n].units)
     if method == "fullfact":
         generator: om.DOEGenerator = om.FullFactorialGenerator(levels=int(levels))
     else:

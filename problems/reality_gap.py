@@ -27,18 +27,9 @@ from typing import Any, Mapping
 import numpy as np
 import openmdao.api as om
 
-from daimyo_mdao.components.aero.analysis import aero_analysis
-from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
-from daimyo_mdao.components.aero.options import AeroOptions
-from daimyo_mdao.components.flight.controller import CascadedController, gains_array, trim_kwargs
-from daimyo_mdao.components.flight.disturbances import Disturbances
-from daimyo_mdao.components.flight.emulator import Emulator
-from daimyo_mdao.components.flight.emulator_types import Airframe
-from daimyo_mdao.components.geometry.mass import geometry_and_mass
-from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
-from daimyo_mdao.components.trajectory.solve import solve_mission_full
 from daimyo_mdao.problems.budget import Budget
-from daimyo_mdao.problems.tailsitter_architecture import MISSION_NAMES
+from daimyo_mdao.problems.evaluation import Evaluator, emulator_settings
+from daimyo_mdao.problems.problem_spec import ProblemSpec
 
 
 def _stats(values: np.ndarray, ok: np.ndarray) -> tuple[float | None, float | None]:
@@ -55,8 +46,15 @@ def design_gap(
     seed: int = 0,
     plot_path: str | Path | None = None,
     title: str = "",
+    problem: ProblemSpec | None = None,
 ) -> dict[str, Any]:
     """Fly one design's references in the emulator and measure the reality gap.
+
+    The design goes through the design evaluation with ``gains`` flown as they are
+    (:class:`~daimyo_mdao.problems.evaluation.Evaluator`: the run's own settings, so
+    the gap is measured on the model that was optimised; ``daimyo fly --gains FILE
+    --budget B --seed S`` flies exactly these flights), and once more without
+    disturbances.
 
     Parameters
     ----------
@@ -65,46 +63,42 @@ def design_gap(
     gains : mapping
         The six controller gains.
     budget : Budget
-        ``aero_doe`` and ``n_samples`` are used.
+        The run's budget (aero DoE, nodes, samples).
     seed : int
-        Seed of the aero DoE and of the common random numbers.
+        The run's seed (aero DoE and common random numbers).
     plot_path : str or Path, optional
         Write the reference-vs-flown figure there (PNG; PDF beside it).
     title : str
         Figure title.
+    problem : ProblemSpec, optional
+        The co-design problem (default: the paper's tail-sitter).
 
     Returns
     -------
     dict
         ``{mission: {...}}`` as in the module docstring, plus ``success``.
     """
+    from daimyo_mdao.components.flight.controller import gains_array
+    from daimyo_mdao.components.flight.disturbances import Disturbances
+    from daimyo_mdao.components.flight.emulator import build_emulator
     from daimyo_mdao.problems.figures import plot_flights  # the paper's results figure
 
-    geom = geometry_and_mass(design)
-    aero = aero_analysis(design, AeroOptions(n_doe=budget.aero_doe, seed=seed))
-    coeffs = LFCoefficients.from_mapping(
-        {**{n: float(geom[n]) for n in ("m", "I_xx", "I_yy", "I_zz", "lT_y")},
-         **aero.lf_coefficients_mapping()})
-    refs, ref_thrust = [], []
-    for name in MISSION_NAMES:
-        sol = solve_mission_full(name, coeffs, raise_on_failure=False)
-        if not sol.success:
-            raise om.AnalysisError(f"trajectory of {name} failed: {sol.message}")
-        refs.append(sol.reference)
-        ref_thrust.append(float(sol.reference.thrust_integral))
-    airframe = Airframe.from_geometry(geom)
-    controller = CascadedController(coeffs, **trim_kwargs(aero))
-    k = gains_array(dict(gains))
-    ids = list(range(len(refs)))
+    problem = ProblemSpec.paper() if problem is None else problem
+    res = Evaluator(problem, budget, seed, gains=gains, record_flights=True).evaluate(design)
+    if res.flights is None:
+        raise om.AnalysisError(f"{res.stage} failed: {res.error}")
+    refs = res.references
+    ref_thrust = [float(r.thrust_integral) for r in refs]
+    det_em = build_emulator(res.coefficients, res.airframe,
+                            res.aero.surrogates, res.aero, Disturbances.none(),
+                            emulator_settings(problem))
+    results = {"stochastic": res.flights,
+               "deterministic": det_em.fly(refs, gains_array(dict(gains)), 1, seed,
+                                           mission_ids=problem.mission_ids)}
+    names = problem.mission_names
     out: dict[str, Any] = {}
-    results = {}
-    for label, dist, n in (("deterministic", Disturbances.none(), 1),
-                           ("stochastic", Disturbances(), budget.n_samples)):
-        em = Emulator(KrigingAeroModel(aero.surrogates), airframe, controller, dist)
-        results[label] = em.fly(refs, k, n, seed, record=label == "stochastic",
-                                mission_ids=ids)
     stoch, det = results["stochastic"], results["deterministic"]
-    for m, name in enumerate(MISSION_NAMES):
+    for m, name in enumerate(names):
         ok = stoch.success[m, :, 0]
         rec: dict[str, Any] = {"success": bool(np.all(ok)), "n_failed": int(np.sum(~ok)),
                                "thrust_integral_reference": ref_thrust[m]}
@@ -126,12 +120,13 @@ def design_gap(
         out[name] = rec
     out["success"] = bool(stoch.all_success)
     if plot_path is not None:
-        plot_flights(refs, stoch, Path(plot_path), title=title, also_pdf=True)
+        plot_flights(refs, stoch, Path(plot_path), title=title, also_pdf=True,
+                     limits=problem.limits)
     return out
 
 
 def run_gap_post(folder: Path, summary: dict[str, Any], budget: Budget, seed: int,
-                 max_designs: int = 3) -> None:
+                 problem: ProblemSpec | None = None, max_designs: int = 3) -> None:
     """``run_daimyo`` post step: the reality gap of the baseline and the first Pareto designs.
 
     Adds ``summary["reality_gap"]`` (label -> per-mission table) and writes
@@ -151,11 +146,13 @@ def run_gap_post(folder: Path, summary: dict[str, Any], budget: Budget, seed: in
         try:
             table[label] = design_gap(design, gains, budget, seed,
                                       plot_path=Path(folder) / f"flights_{label}.png",
-                                      title=f"{label}: reference (dashed) vs emulator (solid)")
+                                      title=f"{label}: reference (dashed) vs emulator (solid)",
+                                      problem=problem)
         except om.AnalysisError as exc:
             table[label] = {"success": False, "error": str(exc)}
     summary["reality_gap"] = table
-    rows = {lab: {m: v for m, v in t.items() if m in MISSION_NAMES}
+    names = (ProblemSpec.paper() if problem is None else problem).mission_names
+    rows = {lab: {m: v for m, v in t.items() if m in names}
             for lab, t in table.items() if t.get("success")}
     if rows:
         plot_reality_gap(rows, Path(folder) / "reality_gap.png")

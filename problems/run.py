@@ -39,8 +39,10 @@ from daimyo_mdao.components.design import (
     GAIN_NAMES,
     preset_design,
 )
+from daimyo_mdao.drivers.resume import recorded_iterations
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.jsonio import write_json
+from daimyo_mdao.pareto import hypervolume_history, pareto_indices, run_reference_point
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.runfolder import (
     CASES_FILE,
@@ -63,36 +65,6 @@ def _progress(msg: str) -> None:
 
 def _atomic_json(path: Path, obj: Any) -> None:
     write_json(path, obj)
-
-
-def pareto_indices(points: np.ndarray) -> np.ndarray:
-    """Return the indices of the non-dominated rows of ``points`` (all objectives minimised).
-
-    Parameters
-    ----------
-    points : ndarray
-        ``(n, m)`` objective values (finite rows only are considered).
-
-    Returns
-    -------
-    ndarray
-        Sorted indices of the non-dominated rows (duplicates kept once).
-    """
-    pts = np.asarray(points, dtype=float)
-    keep = []
-    for i, p in enumerate(pts):
-        if not np.all(np.isfinite(p)):
-            continue
-        dominated = False
-        for j, q in enumerate(pts):
-            if j == i or not np.all(np.isfinite(q)):
-                continue
-            if np.all(q <= p) and (np.any(q < p) or j < i):
-                dominated = True
-                break
-        if not dominated:
-            keep.append(i)
-    return np.asarray(keep, dtype=int)
 
 
 def design_of_case(case: Any) -> dict[str, float]:
@@ -132,21 +104,6 @@ def read_cases(path: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def hypervolume_2d(points: np.ndarray, ref: np.ndarray) -> float:
-    """Hypervolume dominated by 2-objective ``points`` up to ``ref`` (minimisation)."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    pts = pts[np.all(np.isfinite(pts), axis=1) & np.all(pts < ref, axis=1)]
-    if pts.size == 0:
-        return 0.0
-    pts = pts[np.argsort(pts[:, 0])]
-    hv, best_y = 0.0, ref[1]
-    for x, y in pts:
-        if y < best_y:
-            hv += (ref[0] - x) * (best_y - y)
-            best_y = y
-    return float(hv)
-
-
 def summarize(folder: Path, wall_time_s: float | None = None) -> dict[str, Any]:
     """Build the ``summary.json`` content of a run folder from its recorder file."""
     folder = Path(folder)
@@ -160,12 +117,11 @@ def summarize(folder: Path, wall_time_s: float | None = None) -> dict[str, Any]:
     ok = np.isfinite(objs).all(axis=1) if rows else np.zeros(0, bool)
     hv_hist: list[float] = []
     if ok.any():
-        pts = objs[ok]
-        ref = pts.max(axis=0) + 0.1 * np.maximum(np.ptp(pts, axis=0), 1e-12)
-        if baseline and baseline.get("success"):
-            ref = np.maximum(ref, np.array([baseline["mean"], baseline["variance"]]) * 1.1)
-        for k in range(1, len(rows) + 1):
-            hv_hist.append(hypervolume_2d(objs[:k], ref))
+        # after each evaluation, with the driver's reference point (daimyo_mdao.pareto):
+        # the same numbers as its progress lines and hypervolume_history (no constraints:
+        # successful is feasible)
+        initial = recorded_iterations(folder / CASES_FILE) == 0
+        hv_hist = hypervolume_history(objs, ok, run_reference_point(objs, ok, initial))
     pareto = []
     for i in par:
         r = rows[i]

@@ -37,10 +37,10 @@ design for its classifier; the diagram shows it on the ``up -> bo`` flow.
 
 from __future__ import annotations
 
-from daimyo_mdao.architecture import Architecture, Block, DataFlow
+from typing import Sequence
 
-#: Mission names, in the order of the paper (DESIGN.md contract).
-MISSION_NAMES: tuple[str, ...] = ("cruise", "turn", "takeoff", "landing")
+from daimyo_mdao.architecture import Architecture, Block, DataFlow
+from daimyo_mdao.components.trajectory.missions import MISSION_NAMES
 
 _MISSION_TEXT = {"cruise": "cruise", "turn": "turn", "takeoff": "take-off", "landing": "landing"}
 
@@ -50,13 +50,16 @@ DRIVER_BLOCK = "bo"
 DRIVER_CLASS = "DaimyoBODriver"
 
 
-def mission_subsystem_names(mission: str) -> tuple[str, str]:
+def mission_subsystem_names(mission: str, missions: Sequence[str] = MISSION_NAMES
+                            ) -> tuple[str, str]:
     """Return the names of the BC pre-problem and the OCP subsystems of one mission.
 
     Parameters
     ----------
     mission : str
-        One of :data:`MISSION_NAMES`.
+        One of ``missions``.
+    missions : sequence of str
+        The problem's missions (default: the paper's four).
 
     Returns
     -------
@@ -68,8 +71,8 @@ def mission_subsystem_names(mission: str) -> tuple[str, str]:
     KeyError
         For an unknown mission name.
     """
-    if mission not in MISSION_NAMES:
-        raise KeyError(f"unknown mission {mission!r}; choose one of {', '.join(MISSION_NAMES)}")
+    if mission not in missions:
+        raise KeyError(f"unknown mission {mission!r}; choose one of {', '.join(missions)}")
     return f"bc_{mission}", f"ocp_{mission}"
 
 
@@ -84,13 +87,26 @@ _SAMPLES = r"\boldsymbol{\epsilon}_i,\ i = 1 \ldots N"
 
 
 def _reference(mission: str) -> str:
-    sup = _MISSION_TEXT[mission]
+    sup = _MISSION_TEXT.get(mission, mission.replace("_", " "))
     return (
         rf"\boldsymbol{{\xi}}^\text{{{sup}}}_*, \boldsymbol{{\upsilon}}^\text{{{sup}}}_*"
     )
 
 
-def _build() -> Architecture:
+def architecture_for(missions: Sequence[str] = MISSION_NAMES) -> Architecture:
+    """Return the DAIMYO architecture of a problem with these missions (its XDSM and model).
+
+    Parameters
+    ----------
+    missions : sequence of str
+        Mission names, in order (a problem file's ``[missions.<name>]`` tables).
+
+    Returns
+    -------
+    Architecture
+        One BC and one OCP block per mission, the rest as in the paper.
+    """
+    missions = tuple(missions)
     blocks = [
         Block(DRIVER_BLOCK, (r"0, 8 \to 1:", r"\text{Outer BO (CDP)}",
                              r"\hat{\mathbb{E}}, \hat{\mathbb{V}}, \hat{p}_\text{fail}"),
@@ -99,9 +115,9 @@ def _build() -> Architecture:
         Block("aero", (r"2:", r"\text{AVL aerodynamics}",
                        r"\phi\text{-theory fit, GPI surrogates}"), "function"),
     ]
-    for mission in MISSION_NAMES:
-        bc, ocp = mission_subsystem_names(mission)
-        text = _MISSION_TEXT[mission]
+    for mission in missions:
+        bc, ocp = mission_subsystem_names(mission, missions)
+        text = _MISSION_TEXT.get(mission, mission.replace("_", " "))
         blocks.append(Block(bc, (r"3:", r"\text{BC pre-problem,}", rf"\text{{{text}}}"),
                             "suboptimization"))
         blocks.append(Block(ocp, (r"4:", r"\text{Flat OCP,}", rf"\text{{{text}}}"),
@@ -124,8 +140,8 @@ def _build() -> Architecture:
                                       r"S, b, c, x_\text{cog}")),
         DataFlow(DRIVER_BLOCK, None, (r"\mathbf{D}_*, \mathcal{P}",)),
     ]
-    for mission in MISSION_NAMES:
-        bc, ocp = mission_subsystem_names(mission)
+    for mission in missions:
+        bc, ocp = mission_subsystem_names(mission, missions)
         flows += [
             DataFlow(None, bc, (r"\mathbf{p}_\text{in}, \mathbf{q}_\text{in},",
                                 r"\mathbf{p}_\text{out}, \mathbf{q}_\text{out}")),
@@ -157,8 +173,8 @@ def _build() -> Architecture:
     ]
 
     chains: list[tuple[str, ...]] = [(DRIVER_BLOCK, "geometry", "aero")]
-    for mission in MISSION_NAMES:
-        bc, ocp = mission_subsystem_names(mission)
+    for mission in missions:
+        bc, ocp = mission_subsystem_names(mission, missions)
         chains.append(("aero", bc, ocp, "tuning"))
     chains.append(("tuning", "flight", "up", DRIVER_BLOCK))
 
@@ -170,18 +186,23 @@ def _build() -> Architecture:
 
 
 #: The DAIMYO tail-sitter architecture (blocks in execution order).
-TAILSITTER_ARCHITECTURE: Architecture = _build()
+TAILSITTER_ARCHITECTURE: Architecture = architecture_for(MISSION_NAMES)
 
 
-def outer_subsystem_names() -> tuple[str, ...]:
+def outer_subsystem_names(missions: Sequence[str] = MISSION_NAMES) -> tuple[str, ...]:
     """Return the names of the outer model's top-level subsystems, in execution order.
 
     ``build_problem`` adds its subsystems under exactly these names (the driver
     block ``bo`` is the problem's driver, not a subsystem).
+
+    Parameters
+    ----------
+    missions : sequence of str
+        The problem's missions (default: the paper's four).
 
     Returns
     -------
     tuple of str
         ``geometry, aero, bc_cruise, ocp_cruise, ..., ocp_landing, tuning, flight, up``.
     """
-    return TAILSITTER_ARCHITECTURE.subsystem_names
+    return architecture_for(missions).subsystem_names

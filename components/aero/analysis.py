@@ -377,6 +377,8 @@ def aero_analysis(
     options: AeroOptions = AeroOptions(),
     mass_model: str = "physical",
     worker: PersistentWorker | None = None,
+    mass: Any = None,
+    variables: Mapping[str, Any] | None = None,
 ) -> AeroResult:
     """Aero block of a design given by its 12 variables (twists in degrees).
 
@@ -390,13 +392,18 @@ def aero_analysis(
         Geometry block's inertia convention (the cog is the same for both).
     worker : PersistentWorker, optional
         AVL worker.
+    mass : MassParameters, optional
+        Fixed masses and foam (the cog depends on the design only; default: the paper's).
+    variables : mapping, optional
+        Bounds of the design variables (default: the paper's).
 
     Returns
     -------
     AeroResult
         See :func:`analyse_wing`.
     """
-    validate_design(design)
-    geom = geometry_and_mass(design, mass_model=mass_model)
+    validate_design(design, variables=variables)
+    geom = geometry_and_mass(design, mass_model=mass_model, variables=variables,
+                             **({} if mass is None else {"params": mass}))
     wing = WingGeometry.from_geometry(geom, float(design["f_con"]))
     return analyse_wing(wing, options, (geom["ldelta_x"], geom["ldelta_y"]), worker)

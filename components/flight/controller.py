@@ -85,9 +85,9 @@ from daimyo_mdao.components.attitude import (
     rotation_error,
     transpose_matmul3,
 )
-from daimyo_mdao.components.constants import G
+from daimyo_mdao.components.constants import PAPER_LIMITS, ActuatorLimits, G
 from daimyo_mdao.components.design import GAIN_NAMES, GAINS
-from daimyo_mdao.components.flight.emulator_types import U_LOWER, U_UPPER, Measurement
+from daimyo_mdao.components.flight.emulator_types import Measurement
 from daimyo_mdao.components.flight.reference_grid import ReferenceSample
 from daimyo_mdao.components.trajectory.flat_maps import (
     attitude_thrust_from_force,
@@ -233,6 +233,8 @@ class CascadedController:
     trim_slope : float
         ``d delta_trim / d alpha`` of the trim schedule (``trim_slope`` of the
         aero block); 0 (default): constant trim ``elevon_trim``.
+    limits : ActuatorLimits
+        Saturation of the commands (the vehicle's input limits).
     """
 
     #: Airspeeds [m/s] between which the trim schedule fades in.
@@ -240,8 +242,11 @@ class CascadedController:
 
     def __init__(self, model: LFCoefficients, dt: float = 0.01,
                  settings: ControllerSettings | None = None, elevon_trim: float = 0.0,
-                 trim_alpha: float = 0.0, trim_slope: float = 0.0):
+                 trim_alpha: float = 0.0, trim_slope: float = 0.0,
+                 limits: ActuatorLimits = PAPER_LIMITS):
         self.model = model
+        self.limits = limits
+        self._u_lo, self._u_hi = limits.lower[:, None], limits.upper[:, None]
         self.dt = float(dt)
         self.settings = ControllerSettings() if settings is None else settings
         self.elevon_trim = float(elevon_trim)
@@ -277,7 +282,7 @@ class CascadedController:
             dev = alpha - self.trim_alpha
             dev = dev - 2.0 * np.pi * np.round(dev / (2.0 * np.pi))
             base = base + w * self.trim_slope * dev
-        return np.clip(base, U_LOWER[2], U_UPPER[2])
+        return np.clip(base, -self.limits.elevon, self.limits.elevon)
 
     @staticmethod
     def _trim_rows(trim: np.ndarray) -> np.ndarray:
@@ -315,8 +320,7 @@ class CascadedController:
             "gamma_q": np.zeros((3, n)),
             "phi": ref.q[1].copy(),
             "theta": ref.q[2].copy(),
-            "u_applied": np.clip(ref.u + self._trim_rows(trim), U_LOWER[:, None],
-                                 U_UPPER[:, None]),
+            "u_applied": np.clip(ref.u + self._trim_rows(trim), self._u_lo, self._u_hi),
             "trim": trim,
             "sat_thrust": np.zeros(n),
             "sat_elevon": np.zeros(n),
@@ -495,7 +499,7 @@ class CascadedController:
         v_loc[0] = np.maximum(v_loc[0], st.min_forward_speed)
         u = inputs_from_torque(tau_c.T, thrust, v_loc.T, c).T + self._trim_rows(trim)
         u = np.nan_to_num(u, nan=0.0, posinf=1e6, neginf=-1e6)
-        sat = np.clip(u, U_LOWER[:, None], U_UPPER[:, None])
+        sat = np.clip(u, self._u_lo, self._u_hi)
         state["sat_thrust"][...] = np.any(sat[0:2] != u[0:2], axis=0)
         state["sat_elevon"][...] = np.any(sat[2:4] != u[2:4], axis=0)
         state["acc_limited"][...] = limited

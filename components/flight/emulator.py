@@ -66,7 +66,7 @@ prefix of the arrays (finished missions cost nothing).
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -84,8 +84,6 @@ from daimyo_mdao.components.flight.disturbances import (
     _draw_cached,
 )
 from daimyo_mdao.components.flight.emulator_types import (
-    U_LOWER,
-    U_UPPER,
     AeroModel,
     Airframe,
     Controller,
@@ -94,7 +92,7 @@ from daimyo_mdao.components.flight.emulator_types import (
     FlightResult,
     Measurement,
 )
-from daimyo_mdao.components.flight.plant import _derivative, _Plant, _state_from_xi
+from daimyo_mdao.components.flight.plant import LFAeroModel, _derivative, _Plant, _state_from_xi
 from daimyo_mdao.components.flight.reference_grid import (
     ReferenceGrid,
     ReferenceLike,
@@ -260,7 +258,9 @@ class Emulator:
         cstate = ctrl.reset(K, ref0)
         # input applied at t_0: the controller's initial actuator state, else the reference's
         u0 = cstate.get("u_applied", ref0.u)
-        u_prev = np.clip(np.array(u0, dtype=float), U_LOWER[:, None], U_UPPER[:, None])
+        u_lo = self.settings.limits.lower[:, None]
+        u_hi = self.settings.limits.upper[:, None]
+        u_prev = np.clip(np.array(u0, dtype=float), u_lo, u_hi)
 
         alive = np.ones(n, dtype=bool)
         reason = np.zeros(n, dtype=int)
@@ -361,7 +361,7 @@ class Emulator:
             ref_next = grid.sample(k + 1, mission[:nk])
             cs = {key: val[..., :nk] for key, val in cstate.items()}
             u_new = ctrl.command(meas, refk, ref_next, K[:, :nk], cs)
-            u_new = np.clip(np.nan_to_num(u_new, nan=0.0), U_LOWER[:, None], U_UPPER[:, None])
+            u_new = np.clip(np.nan_to_num(u_new, nan=0.0), u_lo, u_hi)
             u0 = u_prev[:, :nk]
             if not foh:
                 u0 = u_new
@@ -414,3 +414,45 @@ class Emulator:
             **({"xi": np.moveaxis(rec_xi, 2, 0), "u": np.moveaxis(rec_u, 2, 0),
                 "v_air": np.moveaxis(rec_va, 2, 0)} if record else {}),
         }
+
+
+def build_emulator(coefficients: Any, airframe: Airframe, surrogates: Any | None = None,
+                   trim: Any | None = None, disturbances: Disturbances | None = None,
+                   settings: EmulatorSettings | None = None, bounds: CrashBounds | None = None,
+                   controller_settings: Any | None = None) -> Emulator:
+    """Build the reality emulator of one design the way every flight block does.
+
+    Parameters
+    ----------
+    coefficients : LFCoefficients
+        The design's low-fidelity model (the controller's model; the plant too
+        without ``surrogates``).
+    airframe : Airframe
+        The flown vehicle.
+    surrogates : AeroSurrogates, optional
+        The HF kriging surrogates of AVL (the reality emulator's plant); None: the
+        low-fidelity phi-theory model as the plant.
+    trim : AeroResult or mapping, optional
+        The aero block's trim schedule (``controller.TRIM_INPUTS``); None: no trim.
+    disturbances : Disturbances, optional
+        Stochasticity (default: the documented defaults).
+    settings : EmulatorSettings, optional
+        Control rate, integration, actuator limits.
+    bounds : CrashBounds, optional
+        Crash detection.
+    controller_settings : ControllerSettings, optional
+        Controller options.
+
+    Returns
+    -------
+    Emulator
+    """
+    from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
+    from daimyo_mdao.components.flight.controller import CascadedController, trim_kwargs
+
+    settings = EmulatorSettings() if settings is None else settings
+    aero = LFAeroModel(coefficients) if surrogates is None else KrigingAeroModel(surrogates)
+    ctrl = CascadedController(coefficients, dt=settings.dt, settings=controller_settings,
+                              limits=settings.limits,
+                              **(trim_kwargs(trim) if trim is not None else {}))
+    return Emulator(aero, airframe, ctrl, disturbances, settings, bounds)

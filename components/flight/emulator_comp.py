@@ -11,14 +11,13 @@ import openmdao.api as om
 from daimyo_mdao.components.flight.disturbances import (
     Disturbances,
 )
-from daimyo_mdao.components.flight.emulator import Emulator
+from daimyo_mdao.components.flight.emulator import Emulator, build_emulator
 from daimyo_mdao.components.flight.emulator_types import (
     Airframe,
     CrashBounds,
     EmulatorSettings,
     FlightResult,
 )
-from daimyo_mdao.components.flight.plant import LFAeroModel
 from daimyo_mdao.errors import BadInputError
 
 #: Keys of a reference trajectory's arrays passed through OpenMDAO.
@@ -89,6 +88,9 @@ class EmulatorComp(om.ExplicitComponent):
         self.options.declare("controller_settings", default=None, allow_none=True,
                              desc="controller.ControllerSettings (None: defaults)")
         self.options.declare("w4", default=0.1, types=float, desc="l_FCP state weight (paper)")
+        self.options.declare("record", default=False, types=bool,
+                             desc="Keep the flown trajectories in last_result (memory: "
+                                  "missions x samples x steps x 19 floats)")
         self.options.declare("w5", default=1.0, types=float,
                              desc="l_FCP input-rate weight (paper)")
         self.last_result: FlightResult | None = None
@@ -178,7 +180,6 @@ class EmulatorComp(om.ExplicitComponent):
 
     def emulator(self, inputs) -> Emulator:
         """Build the emulator for the current inputs (aero model, airframe, controller)."""
-        from daimyo_mdao.components.flight.controller import CascadedController, trim_kwargs
         from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
 
         try:
@@ -187,21 +188,16 @@ class EmulatorComp(om.ExplicitComponent):
                                 lT_y=float(inputs["lT_y"][0]))
         except BadInputError as exc:
             raise om.AnalysisError(f"{self.pathname}: {exc}") from None
+        surr = trim = None
         if self.options["aero"] == "hf":
-            from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
             from daimyo_mdao.components.aero.surrogates import AeroSurrogates
 
             keys = self.options["surrogate_shapes"]
-            aero = KrigingAeroModel(
-                AeroSurrogates.from_arrays({k: np.asarray(inputs[f"surr_{k}"]) for k in keys}))
-        else:
-            aero = LFAeroModel(c)
-        settings = self.options["settings"]
-        trim = trim_kwargs(inputs) if self.options["aero"] == "hf" else {}
-        ctrl = CascadedController(c, dt=settings.dt, settings=self.options["controller_settings"],
-                                  **trim)
-        return Emulator(aero, airframe, ctrl, self.options["disturbances"], settings,
-                        self.options["bounds"])
+            surr = AeroSurrogates.from_arrays({k: np.asarray(inputs[f"surr_{k}"]) for k in keys})
+            trim = inputs
+        return build_emulator(c, airframe, surr, trim, self.options["disturbances"],
+                              self.options["settings"], self.options["bounds"],
+                              self.options["controller_settings"])
 
     def _outputs_of(self, res: FlightResult, g: int) -> dict[str, np.ndarray]:
         """Return the component outputs for gain set ``g`` of a flight result."""
@@ -238,7 +234,8 @@ class EmulatorComp(om.ExplicitComponent):
                 em = self.emulator(inputs)
                 ids = self.options["mission_ids"]
                 res = em.fly(refs, np.array(batch), self.options["n_samples"],
-                             self.options["seed"], mission_ids=ids)
+                             self.options["seed"], mission_ids=ids,
+                             record=self.options["record"])
             except BadInputError as exc:
                 raise om.AnalysisError(f"{self.pathname}: {exc}") from None
             self.n_fly_calls += 1

@@ -14,18 +14,11 @@ from typing import Any, Mapping, NamedTuple, Protocol
 
 import numpy as np
 
-from daimyo_mdao.components.constants import DELTA_MAX, T_MAX, T_MIN
+from daimyo_mdao.components.constants import PAPER_LIMITS, ActuatorLimits
 from daimyo_mdao.components.flight.reference_grid import (
     ReferenceSample,
 )
 from daimyo_mdao.errors import BadInputError
-
-#: Lower and upper input limits, u = (T1, T2, delta1, delta2).
-U_LOWER = np.array([T_MIN, T_MIN, -DELTA_MAX, -DELTA_MAX])
-
-
-U_UPPER = np.array([T_MAX, T_MAX, DELTA_MAX, DELTA_MAX])
-
 
 #: Crash reason codes in :attr:`FlightResult.crash_reason`.
 CRASH_REASONS: dict[int, str] = {
@@ -184,6 +177,8 @@ class EmulatorSettings:
     rtol : float
         Relative tolerance of the ``"scipy"`` integrator (absolute: ``rtol``
         times 1e-3).
+    limits : ActuatorLimits
+        Saturation of the commands (the vehicle's input limits).
     """
 
     control_rate: float = 100.0
@@ -191,6 +186,7 @@ class EmulatorSettings:
     hold: str = "foh"
     integrator: str = "rk4"
     rtol: float = 1e-8
+    limits: ActuatorLimits = PAPER_LIMITS
 
     def __post_init__(self):
         """Validate."""

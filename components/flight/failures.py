@@ -35,7 +35,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from daimyo_mdao.components.constants import DELTA_MAX, T_MAX, T_MIN
+from daimyo_mdao.components.constants import PAPER_LIMITS, ActuatorLimits
 
 __all__ = ["FlightFailure", "explain_failures", "failure_counts", "format_failures"]
 
@@ -104,7 +104,8 @@ def _box_states(v_air: np.ndarray, omega: np.ndarray, b: float, c: float) -> np.
 
 
 def explain_failures(result: Any, missions: Sequence[str], b: float, c: float,
-                     ranges: Any = None, window: float = 0.5) -> list[FlightFailure]:
+                     ranges: Any = None, window: float = 0.5,
+                     limits: ActuatorLimits = PAPER_LIMITS) -> list[FlightFailure]:
     """Describe every failed flight of a recorded flight result.
 
     Parameters
@@ -120,6 +121,8 @@ def explain_failures(result: Any, missions: Sequence[str], b: float, c: float,
         :class:`~daimyo_mdao.components.aero.options.StateRanges`).
     window : float
         Time before the crash over which saturation is measured [s].
+    limits : ActuatorLimits
+        The vehicle's input limits (what "saturated" means).
 
     Returns
     -------
@@ -152,8 +155,9 @@ def explain_failures(result: Any, missions: Sequence[str], b: float, c: float,
                 inside = np.all((states >= lo) & (states <= hi), axis=1)
                 k0 = max(0, k - int(round(window / dt)))
                 uu = u[k0: k + 1]
-                elev = np.any(np.abs(uu[:, 2:4]) >= DELTA_MAX - 1e-9, axis=1)
-                thr = np.any((uu[:, 0:2] <= T_MIN + 1e-9) | (uu[:, 0:2] >= T_MAX - 1e-9), axis=1)
+                elev = np.any(np.abs(uu[:, 2:4]) >= limits.elevon - 1e-9, axis=1)
+                thr = np.any((uu[:, 0:2] <= limits.thrust_min + 1e-9)
+                             | (uu[:, 0:2] >= limits.thrust_max - 1e-9), axis=1)
                 speed = float(np.linalg.norm(va[k])) if np.all(np.isfinite(va[k])) else math.nan
                 out.append(FlightFailure(
                     mission=str(missions[m]), sample=s, gain_set=g,

@@ -53,6 +53,7 @@ from daimyo_mdao.components.flight.controller import (
 from daimyo_mdao.components.flight.disturbances import Disturbances
 from daimyo_mdao.components.flight.emulator_comp import REFERENCE_KEYS, EmulatorComp
 from daimyo_mdao.components.flight.emulator_types import CrashBounds, EmulatorSettings
+from daimyo_mdao.components.trajectory.missions import MISSION_NAMES, mission_stream_ids
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.nesting import SubproblemComp
 from daimyo_mdao.uncertainty import DEFAULT_SAMPLES, MonteCarloUPComp
@@ -71,8 +72,6 @@ STIFF_POSITION_GAINS: tuple[float, ...] = (1294.0, 12.5, 2000.0, 0.8, 1.0, 0.3)
 #: The paper's printed baseline gains (Table of variables), the third warm start.
 PAPER_BASELINE_GAINS: tuple[float, ...] = (1508.0752, 12.0, 467.764, 0.0091, 0.1817, 0.0)
 
-#: Paper's mission names, in the paper's order.
-MISSIONS: tuple[str, ...] = ("cruise", "turn", "takeoff", "landing")
 
 
 @dataclass(frozen=True)
@@ -152,7 +151,7 @@ class FlightEvaluationGroup(om.Group):
 
     def initialize(self):
         """Declare options."""
-        self.options.declare("missions", default=MISSIONS, types=tuple, desc="Mission names")
+        self.options.declare("missions", default=MISSION_NAMES, types=tuple, desc="Mission names")
         self.options.declare("n_nodes", types=int, desc="Reference nodes per mission")
         self.options.declare("settings", default=TuningSettings(), types=TuningSettings,
                              desc="Tuning settings")
@@ -163,8 +162,7 @@ class FlightEvaluationGroup(om.Group):
         """Build the flights and the two propagations."""
         s: TuningSettings = self.options["settings"]
         n = s.n_samples
-        ids = tuple(MISSIONS.index(m) if m in MISSIONS else 10 + i
-                    for i, m in enumerate(self.options["missions"]))
+        ids = mission_stream_ids(self.options["missions"])
         self.add_subsystem("flights", EmulatorComp(
             missions=self.options["missions"], mission_ids=ids, n_nodes=self.options["n_nodes"],
             n_samples=n, seed=s.seed, aero=s.aero,
@@ -197,7 +195,7 @@ class FlightEvaluationGroup(om.Group):
 
 
 def tuning_problem_factory(n_nodes: int, settings: TuningSettings = TuningSettings(),
-                           missions: Sequence[str] = MISSIONS,
+                           missions: Sequence[str] = MISSION_NAMES,
                            surrogate_shapes: Mapping[str, tuple] | None = None,
                            driver_factory: Callable[[], om.Driver] | None = None
                            ) -> Callable[[], om.Problem]:
@@ -265,7 +263,7 @@ TUNING_OUTPUTS: dict[str, str] = {
 
 
 def tuning_subproblem(n_nodes: int, settings: TuningSettings = TuningSettings(),
-                      missions: Sequence[str] = MISSIONS,
+                      missions: Sequence[str] = MISSION_NAMES,
                       surrogate_shapes: Mapping[str, tuple] | None = None,
                       driver_factory: Callable[[], om.Driver] | None = None) -> SubproblemComp:
     """Build the FCP as one component: references, model and surrogates in; gains out.
@@ -365,7 +363,7 @@ def tune_gains(references: Sequence[Any], lf_coefficients: Any, airframe: Any,
     Parameters
     ----------
     references : sequence of ReferenceTrajectory
-        The design's missions (names from :data:`MISSIONS` or others).
+        The design's missions (the paper's or others).
     lf_coefficients : LFCoefficients
         The controller's model.
     airframe : Airframe

@@ -10,8 +10,10 @@ from daimyo_mdao.components.geometry.mass import (
     _SCALAR_META,
     _SECTION_META,
     MASS_MODELS,
+    PAPER_MASS,
     SCALAR_OUTPUTS,
     SECTION_OUTPUTS,
+    MassParameters,
     _casadi_function,
     _unpack,
     inertia_tensor,
@@ -35,13 +37,20 @@ class GeometryMassComp(om.ExplicitComponent):
         )
         self.options.declare(
             "check_bounds", default=True, types=bool,
-            desc="Refuse designs outside the paper's bounds (geometric rules always apply)",
+            desc="Refuse designs outside the bounds (geometric rules always apply)",
         )
+        self.options.declare("mass_parameters", default=PAPER_MASS, types=MassParameters,
+                             desc="Foam density, section area ratio and fixed masses")
+        self.options.declare("variables", default=None, types=(dict, type(None)),
+                             allow_none=True, recordable=False,
+                             desc="Design-variable specifications and bounds (None: the "
+                                  "paper's)")
 
     def setup(self):
         """Declare inputs and outputs."""
+        specs = self.options["variables"] or DESIGN_VARIABLES
         for n in DESIGN_VARIABLE_NAMES:
-            spec = DESIGN_VARIABLES[n]
+            spec = specs[n]
             if spec.units == "deg":
                 val = np.deg2rad(0.5 * (spec.lower + spec.upper))
                 self.add_input(n, val=val, units="rad", desc=spec.desc)
@@ -60,7 +69,7 @@ class GeometryMassComp(om.ExplicitComponent):
     def setup_partials(self):
         """Declare the partials (dense, exact from CasADi)."""
         self.declare_partials("*", list(DESIGN_VARIABLE_NAMES))
-        self._fun = _casadi_function(self.options["mass_model"])
+        self._fun = _casadi_function(self.options["mass_model"], self.options["mass_parameters"])
 
     def _design(self, inputs) -> np.ndarray:
         return np.array([float(inputs[n][0]) for n in DESIGN_VARIABLE_NAMES])
@@ -72,7 +81,8 @@ class GeometryMassComp(om.ExplicitComponent):
         for n in ("gamma_fus", "gamma_tip"):
             as_deg[n] = float(np.rad2deg(as_deg[n]))
         try:
-            validate_design(as_deg, check_bounds=self.options["check_bounds"])
+            validate_design(as_deg, check_bounds=self.options["check_bounds"],
+                            variables=self.options["variables"])
         except BadInputError as exc:
             raise om.AnalysisError(f"{self.pathname}: {exc}") from None
         flat, _ = self._fun(vec)

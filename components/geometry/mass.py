@@ -48,8 +48,10 @@ CasADi, which gives the values and exact partials from the same expression.
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from functools import lru_cache
-from typing import Mapping
+from typing import Any, Mapping
 
 import casadi as ca
 import numpy as np
@@ -57,20 +59,43 @@ import numpy as np
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, validate_design
 from daimyo_mdao.errors import BadInputError
 
-#: Foam density of the EPP airframe [kg/m^3] (paper, Section "Conceptual design parameterization").
-RHO_FOAM = 100.0
+
+@dataclass(frozen=True)
+class MassParameters:
+    """What the airframe is made of and carries (the paper's values by default).
+
+    Parameters
+    ----------
+    foam_density : float
+        Density of the EPP foam airframe [kg/m^3] (paper, Section "Conceptual design
+        parameterization": 100).
+    section_area_ratio : float
+        Cross-section area over chord squared of the airfoil (0.1193 reproduces the
+        paper's masses).
+    avionics_mass : float
+        Avionics, a point mass at the cog [kg].
+    propulsion_mass : float
+        One propulsion unit, a point mass at its propeller [kg].
+    """
+
+    foam_density: float = 100.0
+    section_area_ratio: float = 0.1193
+    avionics_mass: float = 0.5
+    propulsion_mass: float = 0.25
+
+    def __post_init__(self) -> None:
+        """Validate."""
+        for name in ("foam_density", "section_area_ratio", "avionics_mass", "propulsion_mass"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise BadInputError(f"mass parameter {name} must be a finite number >= 0, "
+                                    f"got {v!r}")
+        if self.foam_density * self.section_area_ratio <= 0.0:
+            raise BadInputError("the foam density and the section area ratio must be > 0")
 
 
-#: Cross-section area over chord squared of the airfoil (value that reproduces the paper's masses).
-K_AREA = 0.1193
-
-
-#: Avionics mass at the cog [kg].
-M_AVIONICS = 0.5
-
-
-#: Mass of one propulsion unit [kg].
-M_PROPULSION = 0.25
+#: The paper's airframe.
+PAPER_MASS = MassParameters()
 
 
 #: Chordwise position of a section's mass centroid, fraction of chord (paper convention).
@@ -139,7 +164,7 @@ def _panel_integral(f, y0, y1, a0, a1):
 
 
 @lru_cache(maxsize=None)
-def _casadi_function(mass_model: str) -> ca.Function:
+def _casadi_function(mass_model: str, params: MassParameters = PAPER_MASS) -> ca.Function:
     if mass_model not in MASS_MODELS:
         raise BadInputError(f"unknown mass model {mass_model!r}; choose paper or physical")
     d = ca.SX.sym("d", len(DESIGN_VARIABLE_NAMES))
@@ -168,9 +193,9 @@ def _casadi_function(mass_model: str) -> ca.Function:
     span = 2.0 * v["y_tip"]
     cref = area / span
     ar = span**2 / area
-    lin = RHO_FOAM * K_AREA  # foam mass per unit length over c^2
+    lin = params.foam_density * params.section_area_ratio  # foam mass per length over c^2
     m_foam = 2.0 * lin * half_integral(lambda y, x, z, c: c**2)
-    mass = m_foam + M_AVIONICS + 2.0 * M_PROPULSION
+    mass = m_foam + params.avionics_mass + 2.0 * params.propulsion_mass
 
     y_mid = 0.5 * (v["y_fus"] + v["y_tip"])
     x_mid = 0.5 * (v["x_fus"] + v["x_tip"])
@@ -195,7 +220,7 @@ def _casadi_function(mass_model: str) -> ca.Function:
             lambda y, x, z, c: c**2 * (dx(x, c) ** 2 + K_GYRATION * c**2 + y**2)
         )
         i_xz = -2 * lin * half_integral(lambda y, x, z, c: c**2 * dx(x, c) * z)
-        mp = 2.0 * M_PROPULSION
+        mp = 2.0 * params.propulsion_mass
         i_xx = i_xx + mp * (y_mid**2 + z_mid**2)
         i_yy = i_yy + mp * (lT_x**2 + z_mid**2)
         i_zz = i_zz + mp * (lT_x**2 + y_mid**2)
@@ -232,7 +257,8 @@ def _unpack(flat: np.ndarray) -> dict[str, float | np.ndarray]:
 
 
 def geometry_and_mass(
-    design: Mapping[str, float], mass_model: str = "physical", check_bounds: bool = True
+    design: Mapping[str, float], mass_model: str = "physical", check_bounds: bool = True,
+    params: MassParameters = PAPER_MASS, variables: Mapping[str, Any] | None = None,
 ) -> dict[str, float | np.ndarray]:
     """Compute planform, mass, cog, inertia and lever arms of a design.
 
@@ -243,7 +269,11 @@ def geometry_and_mass(
     mass_model : {"paper", "physical"}
         Inertia convention, see the module docstring.
     check_bounds : bool
-        Enforce the paper's bounds as well as the geometric rules.
+        Enforce the bounds as well as the geometric rules.
+    params : MassParameters
+        Foam density, section area ratio and fixed masses.
+    variables : mapping, optional
+        Bounds of the design variables (default: the paper's).
 
     Returns
     -------
@@ -251,8 +281,8 @@ def geometry_and_mass(
         Scalars of :data:`SCALAR_OUTPUTS` (SI) and the per-section arrays of
         :data:`SECTION_OUTPUTS` (twist in rad), plus ``inertia`` (3 x 3).
     """
-    validate_design(design, check_bounds=check_bounds)
-    flat, _ = _casadi_function(mass_model)(_vector(design, twist_in_deg=True))
+    validate_design(design, check_bounds=check_bounds, variables=variables)
+    flat, _ = _casadi_function(mass_model, params)(_vector(design, twist_in_deg=True))
     res = _unpack(np.asarray(flat).ravel())
     res["inertia"] = inertia_tensor(res)
     return res

@@ -33,14 +33,11 @@ import numpy as np
 import openmdao.api as om
 
 from daimyo_mdao import mpi
-from daimyo_mdao.components.constants import G
+from daimyo_mdao.components.constants import PAPER_LIMITS, ActuatorLimits, G
 from daimyo_mdao.components.trajectory.flat_casadi import flat_map_casadi
 from daimyo_mdao.components.trajectory.flat_maps import branch_for
 from daimyo_mdao.components.trajectory.lf_model import COEFF_NAMES, LFCoefficients
 from daimyo_mdao.components.trajectory.missions import (
-    DELTA_MAX,
-    T_MAX,
-    T_MIN,
     MissionSpec,
     get_mission,
 )
@@ -113,9 +110,9 @@ def sigma_expression(mission: MissionSpec, x: ca.SX, tau: ca.SX) -> tuple[ca.SX,
 
 
 @lru_cache(maxsize=None)
-def sigma_casadi(mission_name: str) -> ca.Function:
+def sigma_casadi(mission: MissionSpec | str) -> ca.Function:
     """CasADi function ``sigma(x, tau) -> derivs[21]`` of :func:`sigma_expression`."""
-    mission = get_mission(mission_name)
+    mission = get_mission(mission)
     x = ca.SX.sym("x", len(mission.free))
     tau = ca.SX.sym("tau")
     out, _ = sigma_expression(mission, x, tau)
@@ -135,9 +132,9 @@ def _node_expression(mission: MissionSpec):
 
 
 @lru_cache(maxsize=None)
-def _bc_functions(mission_name: str, num_nodes: int):
+def _bc_functions(mission: MissionSpec | str, num_nodes: int):
     """Value and Jacobian functions of the pre-problem on a uniform grid."""
-    mission = get_mission(mission_name)
+    mission = get_mission(mission)
     x, tau, c, b, d, out = _node_expression(mission)
     node = ca.Function("node", [x, tau, c, b], [d, out])
     taus = np.linspace(0.0, 1.0, num_nodes)
@@ -169,7 +166,7 @@ def _bc_functions(mission_name: str, num_nodes: int):
 
 def branch_of(mission: MissionSpec, x: np.ndarray, num_nodes: int, c: LFCoefficients):
     """Continuous roll branch (+-1 per node) of the pre-problem's polynomial."""
-    _, _, acc_psi, _, _ = _bc_functions(mission.name, num_nodes)
+    _, _, acc_psi, _, _ = _bc_functions(mission, num_nodes)
     acc, psi = acc_psi(np.asarray(x, dtype=float))
     f = c.m * (np.asarray(acc) + np.array([0.0, 0.0, G]))
     _, branch = branch_for(f, np.asarray(psi).ravel())
@@ -228,7 +225,7 @@ def evaluate_polynomial(
         ``violation`` (largest input-limit violation).
     """
     mission = get_mission(mission)
-    val, _, _, _, names = _bc_functions(mission.name, num_nodes)
+    val, _, _, _, names = _bc_functions(mission, num_nodes)
     x = np.asarray(x, dtype=float)
     br = branch_of(mission, x, num_nodes, c)
     res = val(x, c.to_array(), br)
@@ -240,7 +237,8 @@ def evaluate_polynomial(
     return out
 
 
-def input_violation(u: np.ndarray, scaled: bool = False) -> float:
+def input_violation(u: np.ndarray, scaled: bool = False,
+                    limits: ActuatorLimits = PAPER_LIMITS) -> float:
     """Largest violation of the input limits.
 
     Parameters
@@ -248,8 +246,10 @@ def input_violation(u: np.ndarray, scaled: bool = False) -> float:
     u : array_like, shape (N, 4)
         Inputs ``(T1, T2, delta1, delta2)``.
     scaled : bool
-        Return it relative to the limit (thrust over ``T_MAX``, deflection over
-        ``DELTA_MAX``) instead of in N and rad.
+        Return it relative to the limit (thrust over its maximum, deflection over
+        the elevon limit) instead of in N and rad.
+    limits : ActuatorLimits
+        The vehicle's input limits.
 
     Returns
     -------
@@ -257,19 +257,17 @@ def input_violation(u: np.ndarray, scaled: bool = False) -> float:
         0 when all limits hold.
     """
     u = np.asarray(u, dtype=float)
-    v_t = np.maximum(T_MIN - u[:, :2], u[:, :2] - T_MAX)
-    v_d = np.abs(u[:, 2:]) - DELTA_MAX
+    v = np.maximum(limits.lower - u, u - limits.upper)
     if scaled:
-        v_t, v_d = v_t / T_MAX, v_d / DELTA_MAX
-    return float(max(0.0, v_t.max(), v_d.max()))
+        v = v / limits.scale
+    return float(max(0.0, v.max()))
 
 
-def input_bounds(num_nodes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def input_bounds(num_nodes: int, limits: ActuatorLimits = PAPER_LIMITS
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Lower, upper limits and scaling references of ``u`` on a grid, shape (N, 4)."""
-    lower = np.tile([T_MIN, T_MIN, -DELTA_MAX, -DELTA_MAX], (num_nodes, 1))
-    upper = np.tile([T_MAX, T_MAX, DELTA_MAX, DELTA_MAX], (num_nodes, 1))
-    ref = np.tile([T_MAX, T_MAX, DELTA_MAX, DELTA_MAX], (num_nodes, 1))
-    return lower, upper, ref
+    return (np.tile(limits.lower, (num_nodes, 1)), np.tile(limits.upper, (num_nodes, 1)),
+            np.tile(limits.scale, (num_nodes, 1)))
 
 
 def pyoptsparse_available() -> bool:
@@ -337,7 +335,7 @@ class BoundaryPolynomialComp(om.ExplicitComponent):
         self.add_output("u", val=np.zeros((n, 4)), desc="Inputs T1 T2 [N] delta1 delta2 [rad]")
         self.add_output("xi_in", val=np.zeros(12), desc="Initial state (p, q, v, omega) SI")
         self.add_output("xi_out", val=np.zeros(12), desc="Final state (p, q, v, omega) SI")
-        _, _, _, sizes, names = _bc_functions(mission.name, n)
+        _, _, _, sizes, names = _bc_functions(mission, n)
         self._sizes = sizes
         self._names = names
 
@@ -361,7 +359,7 @@ class BoundaryPolynomialComp(om.ExplicitComponent):
         mission = self.options["mission"]
         n = self.options["num_nodes"]
         x = self._x(inputs)
-        val, _, _, _, names = _bc_functions(mission.name, n)
+        val, _, _, _, names = _bc_functions(mission, n)
         res = val(x, np.asarray(inputs["c"]), self._branch(inputs, x))
         for name, r in zip(names, res):
             arr = np.asarray(r).ravel()
@@ -372,7 +370,7 @@ class BoundaryPolynomialComp(om.ExplicitComponent):
         mission = self.options["mission"]
         n = self.options["num_nodes"]
         x = self._x(inputs)
-        _, jac, _, _, names = _bc_functions(mission.name, n)
+        _, jac, _, _, names = _bc_functions(mission, n)
         _, dx, dc = jac(x, np.asarray(inputs["c"]), self._branch(inputs, x))
         dx, dc = np.asarray(dx), np.asarray(dc)
         start = 0
@@ -389,6 +387,7 @@ def build_bc_problem(
     c: LFCoefficients | None = None,
     num_nodes: int = BC_NUM_NODES,
     optimizer: str | None = None,
+    limits: ActuatorLimits = PAPER_LIMITS,
 ) -> om.Problem:
     """Un-setup pre-problem of one mission with its gradient-based driver.
 
@@ -402,6 +401,8 @@ def build_bc_problem(
         Grid size.
     optimizer : str, optional
         Passed to :func:`default_driver`.
+    limits : ActuatorLimits
+        Input limits imposed on the grid.
 
     Returns
     -------
@@ -423,20 +424,21 @@ def build_bc_problem(
     for f in mission.free:
         prob.model.add_design_var(f.name, lower=f.lower, upper=f.upper, ref0=f.lower, ref=f.upper)
     prob.model.add_objective("thrust_integral", ref=10.0)
-    lower, upper, ref = input_bounds(num_nodes)
+    lower, upper, ref = input_bounds(num_nodes, limits)
     prob.model.add_constraint("u", lower=lower, upper=upper, ref=ref)
     prob.driver = default_driver(maxiter=200, tol=1e-8, optimizer=optimizer)
     return prob
 
 
-def _check_feasible(prob: om.Problem) -> None:
-    viol = input_violation(prob.get_val("u"), scaled=True)
+def _check_feasible(prob: om.Problem, limits: ActuatorLimits = PAPER_LIMITS) -> None:
+    viol = input_violation(prob.get_val("u"), scaled=True, limits=limits)
     if viol > 1e-5:
         raise om.AnalysisError(f"boundary-condition pre-problem infeasible (violation {viol:.3g})")
 
 
 def bc_subproblem_comp(
-    mission: MissionSpec | str, num_nodes: int = BC_NUM_NODES, optimizer: str | None = None
+    mission: MissionSpec | str, num_nodes: int = BC_NUM_NODES, optimizer: str | None = None,
+    limits: ActuatorLimits = PAPER_LIMITS,
 ) -> SubproblemComp:
     """Return the pre-problem as a nested subproblem (``daimyo_mdao.nesting``).
 
@@ -455,8 +457,8 @@ def bc_subproblem_comp(
             outputs[f"free_{f.name}"] = f.name
     return SubproblemComp(
         problem_factory=lambda: build_bc_problem(mission, num_nodes=num_nodes,
-                                                 optimizer=optimizer),
-        inputs=inputs, outputs=outputs, check=_check_feasible,
+                                                 optimizer=optimizer, limits=limits),
+        inputs=inputs, outputs=outputs, check=lambda p: _check_feasible(p, limits),
     )
 
 
@@ -465,6 +467,7 @@ def solve_boundary_conditions(
     c: LFCoefficients,
     num_nodes: int = BC_NUM_NODES,
     prob: om.Problem | None = None,
+    limits: ActuatorLimits = PAPER_LIMITS,
 ) -> BoundaryConditions:
     """Solve the pre-problem of one mission.
 
@@ -477,7 +480,9 @@ def solve_boundary_conditions(
     num_nodes : int
         Grid size.
     prob : om.Problem, optional
-        A set-up problem of :func:`build_bc_problem` to reuse.
+        A set-up problem of :func:`build_bc_problem` to reuse (built with ``limits``).
+    limits : ActuatorLimits
+        Input limits.
 
     Returns
     -------
@@ -491,7 +496,7 @@ def solve_boundary_conditions(
     """
     mission = get_mission(mission)
     if prob is None:
-        prob = build_bc_problem(mission, c, num_nodes)
+        prob = build_bc_problem(mission, c, num_nodes, limits=limits)
         prob.setup()
     prob.set_val("c", c.to_array())
     for f in mission.free:
@@ -499,7 +504,7 @@ def solve_boundary_conditions(
     result = prob.run_driver()
     if not result.success:
         raise om.AnalysisError(f"pre-problem of {mission.name} failed: {result.message}")
-    _check_feasible(prob)
+    _check_feasible(prob, limits)
     return BoundaryConditions(
         mission=mission.name,
         free={f.name: float(prob.get_val(f.name)[0]) for f in mission.free},
@@ -507,5 +512,5 @@ def solve_boundary_conditions(
         xi_in=np.array(prob.get_val("xi_in")),
         xi_out=np.array(prob.get_val("xi_out")),
         thrust_integral=float(prob.get_val("thrust_integral")[0]),
-        max_violation=input_violation(prob.get_val("u")),
+        max_violation=input_violation(prob.get_val("u"), limits=limits),
     )

@@ -40,10 +40,10 @@ def _projection_matrix() -> np.ndarray:
 
 
 @lru_cache(maxsize=None)
-def _guess_functions(mission_name: str):
-    mission = get_mission(mission_name)
+def _guess_functions(mission: MissionSpec | str):
+    mission = get_mission(mission)
     x = ca.SX.sym("x", len(mission.free))
-    sig = sigma_casadi(mission.name)
+    sig = sigma_casadi(mission)
     taus = np.linspace(0.0, 1.0, _N_PROJ)
     cols = [sig(x, float(tk)) for tk in taus]
     T = cols[0][19]
@@ -67,7 +67,7 @@ def _guess_functions(mission_name: str):
 def initial_coefficients(mission: MissionSpec | str, free: np.ndarray) -> np.ndarray:
     """Projection of the pre-problem's cubic onto the B-spline basis, shape (13, 4)."""
     mission = get_mission(mission)
-    flat, _ = _guess_functions(mission.name)(np.asarray(free, dtype=float))
+    flat, _ = _guess_functions(mission)(np.asarray(free, dtype=float))
     return np.asarray(flat).reshape(N_BASIS, 4)
 
 
@@ -101,7 +101,7 @@ class InitialGuessComp(om.ExplicitComponent):
     def compute_partials(self, inputs, partials):
         """Exact Jacobian of the linear projection of the cubic."""
         mission = self.options["mission"]
-        _, jac = _guess_functions(mission.name)(self._x(inputs))
+        _, jac = _guess_functions(mission)(self._x(inputs))
         jac = np.asarray(jac)[8:4 * (N_BASIS - 2)]
         for k, f in enumerate(mission.free):
             partials["coeffs_free0", f.name] = jac[:, k:k + 1]

@@ -18,6 +18,7 @@ import numpy as np
 import openmdao.api as om
 
 from daimyo_mdao import mpi
+from daimyo_mdao.components.constants import PAPER_LIMITS, ActuatorLimits
 from daimyo_mdao.components.trajectory.boundary_conditions import (
     BC_NUM_NODES,
     bc_subproblem_comp,
@@ -65,6 +66,7 @@ def build_ocp_problem(
     coeff_ref: tuple[float, float, float, float] = (10.0, 10.0, 10.0, 1.0),
     objective_ref: float = 100.0 * W_THRUST,
     defect_ref: float = 0.01,
+    limits: ActuatorLimits = PAPER_LIMITS,
 ) -> om.Problem:
     """Un-setup B-spline OCP (any mission: T, boundary states and guess are inputs).
 
@@ -86,6 +88,9 @@ def build_ocp_problem(
     coeff_ref, objective_ref, defect_ref : float
         Scaling references of the coefficients (per flat output), the objective and
         the boundary defects.
+
+    limits : ActuatorLimits
+        Input limits imposed on the grid.
 
     Returns
     -------
@@ -115,7 +120,7 @@ def build_ocp_problem(
     model.add_subsystem("bnd", BoundaryDefectComp(num_nodes=n, fd_partials=fd), promotes=["*"])
     model.add_design_var("coeffs_free", ref=np.tile(coeff_ref, (N_BASIS - 4, 1)))
     model.add_objective("objective", ref=objective_ref)
-    lower, upper, ref = input_bounds(n)
+    lower, upper, ref = input_bounds(n, limits)
     model.add_constraint("u", lower=lower, upper=upper, ref=ref)
     model.add_constraint("defect_in", equals=0.0, ref=defect_ref)
     model.add_constraint("defect_out", equals=0.0, ref=defect_ref)
@@ -126,8 +131,8 @@ def build_ocp_problem(
     return prob
 
 
-def _ocp_check(prob: om.Problem) -> None:
-    viol = input_violation(prob.get_val("u"), scaled=True)
+def _ocp_check(prob: om.Problem, limits: ActuatorLimits = PAPER_LIMITS) -> None:
+    viol = input_violation(prob.get_val("u"), scaled=True, limits=limits)
     defect = max(np.abs(prob.get_val("defect_in")).max(), np.abs(prob.get_val("defect_out")).max())
     if viol > 1e-4 or defect > 1e-5:
         raise om.AnalysisError(
@@ -135,16 +140,17 @@ def _ocp_check(prob: om.Problem) -> None:
         )
 
 
-def ocp_subproblem_comp(num_nodes: int = OCP_NUM_NODES, optimizer: str | None = None
-                        ) -> SubproblemComp:
+def ocp_subproblem_comp(num_nodes: int = OCP_NUM_NODES, optimizer: str | None = None,
+                        limits: ActuatorLimits = PAPER_LIMITS) -> SubproblemComp:
     """Return the OCP as a nested subproblem: inputs ``T c xi_in xi_out coeffs_free0``."""
     return SubproblemComp(
-        problem_factory=lambda: build_ocp_problem(num_nodes, optimizer=optimizer),
+        problem_factory=lambda: build_ocp_problem(num_nodes, optimizer=optimizer,
+                                                  limits=limits),
         inputs={"T": "T", "c": "c", "xi_in": "xi_in", "xi_out": "xi_out",
                 "coeffs_free0": "coeffs_free"},
         outputs={"coeffs": "coeffs", "objective": "objective",
                  "ocp_thrust_integral": "thrust_integral"},
-        check=_ocp_check,
+        check=lambda p: _ocp_check(p, limits),
     )
 
 
@@ -154,6 +160,8 @@ class ReferenceComp(om.ExplicitComponent):
     def initialize(self):
         """Declare options."""
         self.options.declare("num_nodes", types=int, desc="Export grid nodes")
+        self.options.declare("limits", default=PAPER_LIMITS, types=ActuatorLimits,
+                             desc="Input limits")
 
     def setup(self):
         """Declare inputs and outputs."""
@@ -176,7 +184,7 @@ class ReferenceComp(om.ExplicitComponent):
         """Integrate and check the limits."""
         u = inputs["u"]
         outputs["thrust_integral"] = inputs["T"][0] * self._w @ (u[:, 0] + u[:, 1])
-        ok = input_violation(u, scaled=True) <= EXPORT_TOLERANCE
+        ok = input_violation(u, scaled=True, limits=self.options["limits"]) <= EXPORT_TOLERANCE
         outputs["feasible"] = 1.0 if ok else 0.0
 
     def compute_partials(self, inputs, partials):
@@ -201,13 +209,16 @@ class MissionBCGroup(om.Group):
                              desc="Pre-problem grid")
         self.options.declare("optimizer", default=None, allow_none=True,
                              desc="Inner optimizer (None: IPOPT if available, else SLSQP)")
+        self.options.declare("limits", default=PAPER_LIMITS, types=ActuatorLimits,
+                             desc="Input limits")
 
     def setup(self):
         """Pre-problem (nested) then the cubic projected onto the B-spline basis."""
         mission = get_mission(self.options["mission"])
         free = [f.name for f in mission.free if f.name != "T"]
         self.add_subsystem(
-            "pre", bc_subproblem_comp(mission, self.options["bc_nodes"], self.options["optimizer"]),
+            "pre", bc_subproblem_comp(mission, self.options["bc_nodes"], self.options["optimizer"],
+                                      self.options["limits"]),
             promotes_inputs=["c"],
             promotes_outputs=["T", "xi_in", "xi_out", "bc_thrust_integral"]
             + [f"free_{n}" for n in free],
@@ -235,11 +246,14 @@ class MissionOCPGroup(om.Group):
                              desc="Export grid of the reference trajectory")
         self.options.declare("optimizer", default=None, allow_none=True,
                              desc="Inner optimizer (None: IPOPT if available, else SLSQP)")
+        self.options.declare("limits", default=PAPER_LIMITS, types=ActuatorLimits,
+                             desc="Input limits")
 
     def setup(self):
         """OCP subproblem, flat maps on the export grid, thrust integral."""
+        lim = self.options["limits"]
         self.add_subsystem(
-            "solve", ocp_subproblem_comp(self.options["ocp_nodes"], self.options["optimizer"]),
+            "solve", ocp_subproblem_comp(self.options["ocp_nodes"], self.options["optimizer"], lim),
             promotes_inputs=["T", "c", "xi_in", "xi_out", "coeffs_free0"],
             promotes_outputs=["coeffs", "objective", "ocp_thrust_integral"],
         )
@@ -250,7 +264,7 @@ class MissionOCPGroup(om.Group):
         self.add_subsystem("state", StateAssemblyComp(num_nodes=n),
                            promotes_inputs=["T", "q", "omega", "flat_derivs"],
                            promotes_outputs=["t", "xi", "acc"])
-        self.add_subsystem("integral", ReferenceComp(num_nodes=n),
+        self.add_subsystem("integral", ReferenceComp(num_nodes=n, limits=lim),
                            promotes_inputs=["u", "T"],
                            promotes_outputs=["thrust_integral", "feasible"])
 
@@ -274,16 +288,18 @@ class MissionTrajectoryGroup(om.Group):
                              desc="Export grid of the reference trajectory")
         self.options.declare("optimizer", default=None, allow_none=True,
                              desc="Inner optimizer (None: IPOPT if available, else SLSQP)")
+        self.options.declare("limits", default=PAPER_LIMITS, types=ActuatorLimits,
+                             desc="Input limits")
 
     def setup(self):
         """Wire the two stages."""
-        opt = self.options["optimizer"]
+        opt, lim = self.options["optimizer"], self.options["limits"]
         self.add_subsystem("bc", MissionBCGroup(mission=self.options["mission"],
                                                 bc_nodes=self.options["bc_nodes"],
-                                                optimizer=opt), promotes=["*"])
+                                                optimizer=opt, limits=lim), promotes=["*"])
         self.add_subsystem("ocp", MissionOCPGroup(ocp_nodes=self.options["ocp_nodes"],
                                                   ref_nodes=self.options["ref_nodes"],
-                                                  optimizer=opt), promotes=["*"])
+                                                  optimizer=opt, limits=lim), promotes=["*"])
 
 
 class TrajectoryGroup(om.Group):

@@ -265,3 +265,24 @@ def get_mission(name: str | MissionSpec) -> MissionSpec:
     if name not in MISSIONS:
         raise BadInputError(f"unknown mission {name!r}; choose one of {', '.join(MISSION_NAMES)}")
     return MISSIONS[name]
+
+
+def mission_stream_ids(missions: tuple[MissionSpec, ...] | tuple[str, ...]) -> tuple[int, ...]:
+    """Common-random-number key of each mission (the one rule, used by every flight block).
+
+    The paper's missions keep their index in :data:`MISSION_NAMES` (so their
+    disturbance streams do not depend on which other missions are flown); any other
+    mission gets ``10 + its position``.
+
+    Parameters
+    ----------
+    missions : tuple of MissionSpec or str
+        The missions flown, in order.
+
+    Returns
+    -------
+    tuple of int
+    """
+    names = [m.name if isinstance(m, MissionSpec) else str(m) for m in missions]
+    return tuple(MISSION_NAMES.index(n) if n in MISSION_NAMES else 10 + i
+                 for i, n in enumerate(names))

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import openmdao.api as om
 
+from daimyo_mdao.components.constants import PAPER_LIMITS, ActuatorLimits
 from daimyo_mdao.components.trajectory.boundary_conditions import (
     BC_NUM_NODES,
     BoundaryConditions,
@@ -49,17 +50,18 @@ class _Solvers:
 _SOLVER_CACHE: dict[tuple, _Solvers] = {}
 
 
-def _solvers(mission: str, bc_nodes: int, ocp_nodes: int, optimizer: str | None) -> _Solvers:
-    key = (bc_nodes, ocp_nodes, optimizer)
+def _solvers(mission: MissionSpec, bc_nodes: int, ocp_nodes: int, optimizer: str | None,
+             limits: ActuatorLimits) -> _Solvers:
+    key = (bc_nodes, ocp_nodes, optimizer, limits)
     s = _SOLVER_CACHE.get(key)
     if s is None:
         s = _SOLVER_CACHE[key] = _Solvers(bc={})
     if mission not in s.bc:
-        p = build_bc_problem(mission, num_nodes=bc_nodes, optimizer=optimizer)
+        p = build_bc_problem(mission, num_nodes=bc_nodes, optimizer=optimizer, limits=limits)
         p.setup()
         s.bc[mission] = p
     if s.ocp is None:
-        s.ocp = build_ocp_problem(ocp_nodes, optimizer=optimizer)
+        s.ocp = build_ocp_problem(ocp_nodes, optimizer=optimizer, limits=limits)
         s.ocp.setup()
     return s
 
@@ -129,6 +131,7 @@ def solve_mission_full(
     ref_nodes: int = REF_NUM_NODES,
     optimizer: str | None = None,
     raise_on_failure: bool = True,
+    limits: ActuatorLimits = PAPER_LIMITS,
 ) -> MissionSolution:
     """Pre-problem and B-spline OCP of one mission (cached, set-up problems).
 
@@ -145,6 +148,8 @@ def solve_mission_full(
     raise_on_failure : bool
         Raise :class:`om.AnalysisError` when a solve fails (default); otherwise
         return the last iterate with ``success=False``.
+    limits : ActuatorLimits
+        Input limits of the pre-problem and the OCP.
 
     Returns
     -------
@@ -152,9 +157,10 @@ def solve_mission_full(
         Reference trajectory, boundary conditions, coefficients and timings.
     """
     mission = get_mission(mission)
-    solvers = _solvers(mission.name, bc_nodes, ocp_nodes, optimizer)
+    solvers = _solvers(mission, bc_nodes, ocp_nodes, optimizer, limits)
     t0 = time.perf_counter()
-    bc = solve_boundary_conditions(mission, coeffs, bc_nodes, prob=solvers.bc[mission.name])
+    bc = solve_boundary_conditions(mission, coeffs, bc_nodes, prob=solvers.bc[mission],
+                                   limits=limits)
     t1 = time.perf_counter()
     free = np.array([bc.free[n] for n in mission.free_names])
     c0 = initial_coefficients(mission, free)
@@ -169,14 +175,14 @@ def solve_mission_full(
     success = bool(result.success)
     message = str(getattr(result, "message", ""))
     try:
-        _ocp_check(prob)
+        _ocp_check(prob, limits)
     except om.AnalysisError as exc:
         success, message = False, str(exc)
     if not success and raise_on_failure:
         raise om.AnalysisError(f"trajectory OCP of {mission.name} failed: {message}")
     sol_coeffs = np.array(prob.get_val("coeffs"))
     ref = reference_from_coefficients(mission.name, sol_coeffs, bc.T, coeffs, ref_nodes)
-    if success and input_violation(ref.u, scaled=True) > EXPORT_TOLERANCE:
+    if success and input_violation(ref.u, scaled=True, limits=limits) > EXPORT_TOLERANCE:
         success, message = False, "input limits violated between the OCP nodes"
         if raise_on_failure:
             raise om.AnalysisError(f"trajectory OCP of {mission.name} failed: {message}")
@@ -212,34 +218,3 @@ def solve_mission(mission: MissionSpec | str, coeffs: LFCoefficients) -> Referen
         The pre-problem or the OCP failed or is infeasible.
     """
     return solve_mission_full(mission, coeffs).reference
-
-
-def lf_coefficients_for_design(
-    design: dict[str, float], mass_model: str = "physical"
-) -> LFCoefficients:
-    """Low-fidelity coefficients of a design from the project's geometry and aero blocks.
-
-    Mass, inertia and ``lT_y`` come from
-    :func:`daimyo_mdao.components.geometry.mass.geometry_and_mass`, the ``K``'s from
-    :func:`daimyo_mdao.components.aero.analysis.aero_analysis` (AVL, a few seconds).
-
-    Parameters
-    ----------
-    design : dict
-        The 12 design variables (m, deg, -).
-    mass_model : str
-        Inertia convention of the geometry block.
-
-    Returns
-    -------
-    LFCoefficients
-        Validated coefficients.
-    """
-    from daimyo_mdao.components.aero.analysis import aero_analysis
-    from daimyo_mdao.components.geometry.mass import geometry_and_mass
-
-    geom = geometry_and_mass(design, mass_model=mass_model)
-    aero = aero_analysis(design, mass_model=mass_model)
-    values = {n: float(geom[n]) for n in ("m", "I_xx", "I_yy", "I_zz", "lT_y")}
-    values.update(aero.lf_coefficients_mapping())
-    return LFCoefficients.from_mapping(values)

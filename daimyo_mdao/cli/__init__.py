@@ -27,6 +27,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "fly",
     "ablation",
     "study",
+    "problem",
 )
 
 

@@ -11,8 +11,10 @@ import openmdao.api as om
 from daimyo_mdao.cli.common import (
     add_design_option,
     add_json_option,
+    add_problem_option,
     print_json,
     print_table,
+    problem_of,
     progress,
 )
 from daimyo_mdao.components.aero.airfoil import load_airfoil
@@ -37,6 +39,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the subcommand."""
     p = sub.add_parser("aero", help="AVL aerodynamics of one design: K's, trim, surrogates")
     add_design_option(p)
+    add_problem_option(p)
     add_json_option(p)
     p.add_argument("--validation", type=int, default=50, metavar="N",
                    help="fresh AVL states for the surrogates' validation error (default 50)")
@@ -67,16 +70,17 @@ def result_json(res) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     """Execute the subcommand."""
-    design = load_design(args.design)
+    problem = problem_of(args)
+    design = load_design(args.design, variables=problem.variable_map)
     if args.validation < 0:
         raise BadInputError(f"--validation must be >= 0, got {args.validation}")
     if args.n_doe < 10:
         raise BadInputError(f"--n-doe must be >= 10, got {args.n_doe}")
     if args.airfoil is not None:
         load_airfoil(args.airfoil)  # BadInputError before any work
-    options = AeroOptions(airfoil_file=args.airfoil, n_doe=args.n_doe,
+    options = AeroOptions(airfoil_file=args.airfoil or problem.airfoil_file, n_doe=args.n_doe,
                           n_validation=args.validation, surrogate=args.surrogate,
-                          seed=args.seed)
+                          seed=args.seed, max_trim_deflection=problem.limits.elevon)
     try:
         optvl_paths()  # OptVL and its libraries there, before any work
     except AVLEnvironmentError as exc:
@@ -85,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
     progress(f"aero: AVL analysis of {args.design} ({options.paneling.n_vortices} vortices, "
              f"{options.n_doe} DoE states, {options.n_validation} validation states)")
     try:
-        res = aero_analysis(design, options)
+        res = aero_analysis(design, options, mass_model=problem.mass_model, mass=problem.mass,
+                            variables=problem.variable_map)
     except AVLEnvironmentFailure as exc:
         sys.stderr.write(f"error: {exc}\n")
         return 2

@@ -64,3 +64,27 @@ def progress(message: str) -> None:
     """Write one progress line on stderr."""
     sys.stderr.write(message + "\n")
     sys.stderr.flush()
+
+
+def add_problem_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--problem FILE``: a problem file (``daimyo problem --write FILE``)."""
+    parser.add_argument("--problem", default=None, metavar="FILE",
+                        help="problem file of your own vehicle and missions (TOML; "
+                             "'daimyo problem --write FILE' writes the paper's to start "
+                             "from); default: the paper's tail-sitter")
+
+
+def problem_of(args: argparse.Namespace) -> Any:
+    """Return the problem of ``--problem`` (the paper's without it); bad files are bad input."""
+    from daimyo_mdao.problems.problem_file import load_problem
+    from daimyo_mdao.problems.problem_spec import ProblemSpec
+
+    path = getattr(args, "problem", None)
+    return ProblemSpec.paper() if path is None else load_problem(path)
+
+
+def budget_of(spec: str, problem: Any) -> Any:
+    """Return the budget ``spec`` names (``problem`` for the problem file's own)."""
+    from daimyo_mdao.problems.budget import Budget
+
+    return problem.budget if spec == "problem" else Budget.named(spec)

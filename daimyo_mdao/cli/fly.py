@@ -12,7 +12,7 @@ missions and the gains flown.
 from __future__ import annotations
 
 import argparse
-import json
+import dataclasses
 import math
 from pathlib import Path
 from typing import Any
@@ -22,7 +22,10 @@ import numpy as np
 from daimyo_mdao.cli.common import (
     add_design_option,
     add_json_option,
+    add_problem_option,
+    budget_of,
     print_json,
+    problem_of,
     progress,
     writable_dir,
 )
@@ -58,8 +61,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "kq_p kq_d kq_i kp_p kp_d kp_i")
     p.add_argument("--tune", action="store_true",
                    help="tune the gains first (FCP, Bayesian optimisation); --gains is unused")
-    p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, metavar="N",
-                   help=f"Monte Carlo samples per mission (default {DEFAULT_SAMPLES})")
+    add_problem_option(p)
+    p.add_argument("--budget", default="paper", metavar="quick|paper|tiny|problem|FILE",
+                   help="settings of the design evaluation (aero DoE, trajectory nodes, "
+                        "samples, tuning budget): a named budget, 'problem' (the problem "
+                        "file's) or a TOML file (default: paper; a run's reality gap is "
+                        "this command at the run's budget and seed)")
+    p.add_argument("--samples", type=int, default=None, metavar="N",
+                   help=f"Monte Carlo samples per mission (default: the budget's; the paper "
+                        f"budget's is {DEFAULT_SAMPLES})")
     p.add_argument("--seed", type=int, default=0, metavar="S",
                    help="common-random-number seed of the disturbances (default 0)")
     p.add_argument("--no-disturbances", action="store_true",
@@ -139,14 +149,27 @@ def write_csv(result, m: int, path: Path) -> None:
                comments="", fmt="%.10g")
 
 
+def _first_samples(res: Any, k: int) -> Any:
+    """Return the flights of the first ``k`` samples of a flight result (recordings too)."""
+    arrays = {f.name: getattr(res, f.name)[:, :k] for f in dataclasses.fields(res)
+              if isinstance(getattr(res, f.name), np.ndarray)}
+    lists = {n: [a[:k] for a in getattr(res, n)] for n in ("xi", "u", "v_air")}
+    return dataclasses.replace(res, **arrays, **lists)
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute the subcommand."""
     from daimyo_mdao.components.design import GAIN_NAMES, load_design
+    from daimyo_mdao.components.flight.disturbances import Disturbances
+    from daimyo_mdao.problems.evaluation import Evaluator
+    from daimyo_mdao.uncertainty import monte_carlo_moments
 
     # validate everything before any work or any file is written
-    design = load_design(args.design)
+    problem = problem_of(args)
+    budget = budget_of(args.budget, problem)
+    design = load_design(args.design, variables=problem.variable_map)
     gains = None if args.tune else _load_gains(args.gains, args.design)
-    if args.samples < 1:
+    if args.samples is not None and args.samples < 1:
         raise BadInputError(f"--samples must be at least 1, got {args.samples}")
     for name in ("tune_initial", "tune_iterations"):
         val = getattr(args, name)
@@ -155,82 +178,38 @@ def run(args: argparse.Namespace) -> int:
     plot_path = _check_plot_path(args.plot) if args.plot is not None else None
     out_dir = writable_dir(args.save) if args.save is not None else None  # last: creates it
 
-    import openmdao.api as om
-
-    from daimyo_mdao.components.aero.analysis import aero_analysis
-    from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
-    from daimyo_mdao.components.flight.controller import (
-        CascadedController,
-        gains_array,
-        trim_kwargs,
-    )
-    from daimyo_mdao.components.flight.disturbances import Disturbances
-    from daimyo_mdao.components.flight.emulator import Emulator
-    from daimyo_mdao.components.flight.emulator_types import Airframe
-    from daimyo_mdao.components.flight.plant import LFAeroModel
-    from daimyo_mdao.components.flight.tuning import MISSIONS, TuningSettings, tune_gains
-    from daimyo_mdao.components.geometry.mass import geometry_and_mass
-    from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
-    from daimyo_mdao.components.trajectory.solve import solve_mission_full
-    from daimyo_mdao.uncertainty import monte_carlo_moments
-
-    dist = Disturbances.none() if args.no_disturbances else Disturbances()
-    n_samples = 1 if args.no_disturbances else args.samples
-    progress(f"fly: geometry and AVL aero of {args.design} ...")
-    geom = geometry_and_mass(design)
-    try:
-        aero = aero_analysis(design)
-    except om.AnalysisError as exc:
-        progress(f"fly: aero block failed: {exc}")
+    n_samples = 1 if args.no_disturbances else (args.samples or budget.n_samples)
+    changes: dict[str, Any] = {"n_samples": max(n_samples, 2),
+                               "tuning_samples": max(n_samples, 1)}
+    if args.tune_initial is not None:
+        changes["tuning_initial"] = max(args.tune_initial, 2)
+    if args.tune_iterations is not None:
+        changes["tuning_iterations"] = args.tune_iterations
+    budget = dataclasses.replace(budget, **changes)
+    dist = Disturbances.none() if args.no_disturbances else None
+    what = "tuning the gains, then flying" if args.tune else "flying"
+    progress(f"fly: {args.design}: geometry, AVL aero, {len(problem.missions)} reference "
+             f"trajectories, {what} {n_samples} sample(s) per mission (budget {budget.name}, "
+             f"seed {args.seed}) ...")
+    ev = Evaluator(problem, budget, args.seed, gains=gains, aero=args.aero, disturbances=dist,
+                   record_flights=True).evaluate(design)
+    if ev.flights is None:
+        progress(f"fly: {ev.stage} failed: {ev.error}")
+        if args.json:
+            print_json({"missions": {}, "mean": None, "variance": None, "gains": ev.gains,
+                        "success": False, "stage": ev.stage, "error": ev.error})
         return 1
-    coeffs = LFCoefficients.from_mapping(
-        {**{n: float(geom[n]) for n in ("m", "I_xx", "I_yy", "I_zz", "lT_y")},
-         **aero.lf_coefficients_mapping()})
-    refs = []
-    for name in MISSIONS:
-        progress(f"fly: reference trajectory of {name} ...")
-        sol = solve_mission_full(name, coeffs, raise_on_failure=False)
-        if not sol.success:
-            progress(f"fly: trajectory of {name} failed: {sol.message}")
-            return 1
-        refs.append(sol.reference)
-    airframe = Airframe.from_geometry(geom)
-    trim = trim_kwargs(aero) if args.aero == "hf" else {}
-    surr = aero.surrogates
-    tuning_info = None
-    if args.tune:
-        kw = {"aero": args.aero, "n_samples": n_samples, "seed": args.seed, "disturbances": dist}
-        if args.tune_initial is not None:
-            kw["n_initial"] = args.tune_initial
-        if args.tune_iterations is not None:
-            kw["max_iterations"] = args.tune_iterations
-        settings = TuningSettings(**kw)
-        progress(f"fly: tuning the gains ({n_samples} samples per mission) ...")
-        try:
-            tuned = tune_gains(refs, coeffs, airframe, surr if args.aero == "hf" else None,
-                               settings, trim=aero if args.aero == "hf" else None)
-        except om.AnalysisError as exc:
-            progress(f"fly: tuning failed, no gain set flies every mission: {exc}")
-            if args.json:
-                print_json({"missions": {}, "mean": None, "variance": None, "gains": None,
-                            "success": False})
-            return 1
-        gains = tuned.gains
-        tuning_info = {"fcp_mean": tuned.fcp_mean, "n_evaluations": tuned.n_evaluations,
-                       "n_failed": tuned.n_failed}
-        progress(f"fly: tuned gains after {tuned.n_evaluations} candidates "
-                 f"({tuned.n_failed} failed): {json.dumps(gains)}")
-    aero_model = KrigingAeroModel(surr) if args.aero == "hf" else LFAeroModel(coeffs)
-    em = Emulator(aero_model, airframe, CascadedController(coeffs, **trim), dist)
-    progress(f"fly: {len(refs)} missions x {n_samples} samples in the emulator ...")
-    res = em.fly(refs, gains_array(gains), n_samples, args.seed, record=True,
-                 mission_ids=list(range(len(refs))))
-    names = [r.mission for r in refs]
+    res = _first_samples(ev.flights, n_samples)
+    gains = ev.gains
+    names = list(problem.mission_names)
+    refs = ev.references
     missions = mission_records(names, res)
     totals = res.thrust_integral[:, :, 0].sum(axis=0)
     if res.all_success:
-        mean, var = monte_carlo_moments(totals)
-        mean, var = float(mean), float(var)
+        if n_samples > 1:
+            mean, var = (float(v) for v in monte_carlo_moments(totals))
+        else:
+            mean, var = float(totals[0]), 0.0
     else:
         mean = var = None
         progress(f"fly: {res.crash_summary()}")
@@ -239,50 +218,62 @@ def run(args: argparse.Namespace) -> int:
             write_csv(res, m, out_dir / f"{name}.csv")
         progress(f"fly: wrote {len(names)} CSV file(s) to {out_dir}")
     if plot_path is not None:
-        written = plot_flights(refs, res, plot_path, title=f"{args.design}")
+        written = plot_flights(refs, res, plot_path, title=f"{args.design}",
+                               limits=problem.limits)
         progress(f"fly: wrote {written}")
     failures = None
     if args.explain:
         from daimyo_mdao.components.flight.failures import explain_failures
 
-        b, c = (surr.b, surr.c) if surr is not None else (float(geom["b"]), float(geom["c"]))
-        failures = explain_failures(res, names, b, c)
+        surr = ev.aero.surrogates
+        failures = explain_failures(res, names, surr.b, surr.c, limits=problem.limits)
     record = {"missions": missions, "mean": mean, "variance": var,
               "gains": {n: float(gains[n]) for n in GAIN_NAMES}, "success": res.all_success,
-              "samples": n_samples, "seed": args.seed,
+              "samples": n_samples, "seed": args.seed, "budget": budget.name,
               "disturbances": not args.no_disturbances, "aero": args.aero}
-    if tuning_info is not None:
-        record["tuning"] = tuning_info
+    if ev.tuning is not None:
+        record["tuning"] = {"fcp_mean": ev.tuning.get("fcp_mean"),
+                            "n_evaluations": ev.tuning["n_candidates"],
+                            "n_failed": ev.tuning["n_failed_candidates"]}
     if failures is not None:
-        record["static_margin"] = float(aero.details["static_margin"])
+        record["static_margin"] = float(ev.aero.details["static_margin"])
         record["failures"] = [f.to_dict() for f in failures]
     if args.json:
         print_json(record)
     else:
-        print(f"closed-loop flights of {args.design} ({n_samples} sample(s) per mission, "
-              f"{'no disturbances' if args.no_disturbances else 'default disturbances'})")
-        print(f"  {'mission':<8} {'flew':>6} {'rms pos [m]':>11} {'max pos [m]':>11} "
-              f"{'rms att [deg]':>13} {'thrust int. [N s]':>17} {'std':>7}")
-        for name, rec in missions.items():
-            def fmt(v, w, p=3, scale=1.0):
-                return f"{v * scale:>{w}.{p}f}" if v is not None else f"{'-':>{w}}"
-            flew = f"{res.success[names.index(name), :, 0].sum()}/{n_samples}"
-            print(f"  {name:<8} {flew:>6} {fmt(rec['rms_position_error'], 11)} "
-                  f"{fmt(rec['max_position_error'], 11)} "
-                  f"{fmt(rec['rms_attitude_error'], 13, 2, 180 / math.pi)} "
-                  f"{fmt(rec['thrust_integral_mean'], 17)} {fmt(rec['thrust_integral_std'], 7)}")
-        print(f"  thrust integral over the missions: mean "
-              f"{'-' if mean is None else f'{mean:.3f}'} N s, variance "
-              f"{'-' if var is None else f'{var:.4f}'} (N s)^2")
-        print("  gains: " + ", ".join(f"{n}={gains[n]:.4g}" for n in GAIN_NAMES))
-        if failures is not None:
-            from daimyo_mdao.components.flight.failures import format_failures
-
-            d = aero.details
-            print(f"  static margin {100 * d['static_margin']:.1f} % of c (neutral point "
-                  f"{d['neutral_point']:.3f} m, cog {float(geom['x_cog']):.3f} m), trim "
-                  f"elevon {math.degrees(aero.delta_star):.1f} deg")
-            if failures:
-                print(f"failed flights ({len(failures)}):")
-                print(format_failures(failures))
+        _print_report(args, names, res, record, ev, failures, n_samples)
     return 0 if res.all_success else 1
+
+
+def _print_report(args: argparse.Namespace, names: list[str], res: Any, record: dict,
+                  ev: Any, failures: list | None, n_samples: int) -> None:
+    from daimyo_mdao.components.design import GAIN_NAMES
+
+    gains, missions, mean, var = record["gains"], record["missions"], record["mean"], \
+        record["variance"]
+    print(f"closed-loop flights of {args.design} ({n_samples} sample(s) per mission, "
+          f"{'no disturbances' if args.no_disturbances else 'default disturbances'})")
+    print(f"  {'mission':<8} {'flew':>6} {'rms pos [m]':>11} {'max pos [m]':>11} "
+          f"{'rms att [deg]':>13} {'thrust int. [N s]':>17} {'std':>7}")
+    for name, rec in missions.items():
+        def fmt(v, w, p=3, scale=1.0):
+            return f"{v * scale:>{w}.{p}f}" if v is not None else f"{'-':>{w}}"
+        flew = f"{res.success[names.index(name), :, 0].sum()}/{n_samples}"
+        print(f"  {name:<8} {flew:>6} {fmt(rec['rms_position_error'], 11)} "
+              f"{fmt(rec['max_position_error'], 11)} "
+              f"{fmt(rec['rms_attitude_error'], 13, 2, 180 / math.pi)} "
+              f"{fmt(rec['thrust_integral_mean'], 17)} {fmt(rec['thrust_integral_std'], 7)}")
+    print(f"  thrust integral over the missions: mean "
+          f"{'-' if mean is None else f'{mean:.3f}'} N s, variance "
+          f"{'-' if var is None else f'{var:.4f}'} (N s)^2")
+    print("  gains: " + ", ".join(f"{n}={gains[n]:.4g}" for n in GAIN_NAMES))
+    if failures is not None:
+        from daimyo_mdao.components.flight.failures import format_failures
+
+        d = ev.aero.details
+        print(f"  static margin {100 * d['static_margin']:.1f} % of c (neutral point "
+              f"{d['neutral_point']:.3f} m, cog {float(ev.geometry_values['x_cog']):.3f} m), "
+              f"trim elevon {math.degrees(ev.aero.delta_star):.1f} deg")
+        if failures:
+            print(f"failed flights ({len(failures)}):")
+            print(format_failures(failures))

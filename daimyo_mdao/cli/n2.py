@@ -6,7 +6,14 @@ import argparse
 import importlib
 from pathlib import Path
 
-from daimyo_mdao.cli.common import add_json_option, print_json, progress, writable_dir
+from daimyo_mdao.cli.common import (
+    add_json_option,
+    add_problem_option,
+    print_json,
+    problem_of,
+    progress,
+    writable_dir,
+)
 
 #: Module whose ``build_problem()`` assembles the outer model.
 PROBLEM_MODULE = "daimyo_mdao.problems.daimyo_tailsitter"
@@ -21,6 +28,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", default="n2.html", metavar="FILE",
                    help="output HTML file (default: n2.html)")
+    add_problem_option(p)
     add_json_option(p)
     p.set_defaults(run=run)
 
@@ -40,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
     """Execute the subcommand."""
     import openmdao.api as om
 
+    problem = problem_of(args)
     out = Path(args.out)
     if out.suffix.lower() not in (".html", ".htm"):
         out = out.with_name(out.name + ".html")
@@ -50,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
                  "build_problem() is missing from this installation")
         return 1
     progress("assembling the problem (setup only, nothing is run) ...")
-    prob = build_problem()
+    prob = build_problem(problem=problem)
     prob.setup()
     om.n2(prob, outfile=str(out), show_browser=False, display_in_notebook=False)
     if args.json:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -13,14 +14,16 @@ import numpy as np
 from daimyo_mdao.cli.common import (
     add_design_option,
     add_json_option,
+    add_problem_option,
+    budget_of,
     print_json,
+    problem_of,
     progress,
     writable_dir,
 )
 from daimyo_mdao.errors import BadInputError
 
 #: Choices of ``--mission``.
-MISSION_CHOICES = ("cruise", "turn", "takeoff", "landing", "all")
 
 #: Columns of ``DIR/<mission>.csv`` (DESIGN.md "Trajectory files").
 CSV_COLUMNS = (
@@ -38,9 +41,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "trajectory optimisation of each mission with the low-fidelity model.",
     )
     add_design_option(p)
+    add_problem_option(p)
     add_json_option(p)
-    p.add_argument("--mission", default="all", choices=MISSION_CHOICES,
-                   help="mission to solve (default: all)")
+    p.add_argument("--mission", default="all", metavar="NAME|all",
+                   help="mission to solve: one of the problem's (the paper's: cruise, turn, "
+                        "takeoff, landing) or all (default)")
+    p.add_argument("--budget", default="paper", metavar="quick|paper|tiny|problem|FILE",
+                   help="settings of the aero block and the reference grid (default paper)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the aero DoE (default 0)")
     p.add_argument("--save", metavar="DIR", default=None,
                    help="write DIR/<mission>.csv (t, state, inputs; SI, rad)")
     p.add_argument("--plot", metavar="FILE", default=None,
@@ -99,9 +107,8 @@ def _check_plot_path(path: str) -> Path:
     return p
 
 
-def mission_record(sol) -> dict[str, Any]:
-    """JSON record of one solved mission (DESIGN.md ``trajectory`` keys)."""
-    ref = sol.reference
+def mission_record(ref) -> dict[str, Any]:
+    """JSON record of one reference trajectory (DESIGN.md ``trajectory`` keys)."""
     xi0, xi1 = ref.xi[0], ref.xi[-1]
     return {
         "T": ref.T,
@@ -123,7 +130,7 @@ def write_csv(ref, path: Path) -> None:
                fmt="%.10g")
 
 
-def plot_references(refs: list, path: Path) -> Path:
+def plot_references(refs: list, path: Path, limits: Any = None) -> Path:
     """Figure of position, attitude, body rates and inputs per mission with the limits.
 
     Parameters
@@ -141,7 +148,9 @@ def plot_references(refs: list, path: Path) -> Path:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from daimyo_mdao.components.trajectory.missions import DELTA_MAX, T_MAX, T_MIN
+    from daimyo_mdao.components.constants import PAPER_LIMITS
+
+    limits = PAPER_LIMITS if limits is None else limits
 
     if not path.suffix:
         path = path.with_suffix(".png")
@@ -161,11 +170,11 @@ def plot_references(refs: list, path: Path) -> Path:
             ax[2].plot(t, ref.xi[:, 9 + k] * deg, label=lab)
         ax[3].plot(t, ref.u[:, 0], label="T1 (left)")
         ax[3].plot(t, ref.u[:, 1], "--", label="T2 (right)")
-        for lim in (T_MIN, T_MAX):
+        for lim in (limits.thrust_min, limits.thrust_max):
             ax[3].axhline(lim, color="k", lw=0.8, ls=":")
         ax[4].plot(t, ref.u[:, 2] * deg, label="delta1 (right)")
         ax[4].plot(t, ref.u[:, 3] * deg, "--", label="delta2 (left)")
-        for lim in (-DELTA_MAX, DELTA_MAX):
+        for lim in (-limits.elevon, limits.elevon):
             ax[4].axhline(lim * deg, color="k", lw=0.8, ls=":")
         ax[0].set_title(f"{ref.mission}  (T = {ref.T:.2f} s, "
                         f"{ref.thrust_integral:.1f} N s)", fontsize=10)
@@ -187,47 +196,52 @@ def plot_references(refs: list, path: Path) -> Path:
 def run(args: argparse.Namespace) -> int:
     """Execute the subcommand."""
     from daimyo_mdao.components.design import load_design
-    from daimyo_mdao.components.trajectory.missions import MISSION_NAMES
-    from daimyo_mdao.components.trajectory.solve import (
-        lf_coefficients_for_design,
-        solve_mission_full,
-    )
+    from daimyo_mdao.components.trajectory.solve import solve_mission_full
+    from daimyo_mdao.problems.evaluation import Evaluator
 
     # validate everything before any work or any file is written
+    problem = problem_of(args)
+    if args.mission != "all" and args.mission not in problem.mission_names:
+        sys.stderr.write(f"error: argument --mission: invalid choice: {args.mission!r} "
+                         f"(choose from {', '.join(problem.mission_names)}, all)\n")
+        raise SystemExit(2)
+    names = problem.mission_names if args.mission == "all" else (args.mission,)
+    problem = problem.with_missions(names)
     if args.lf_coefficients is not None:
         coeffs = load_lf_coefficients(args.lf_coefficients)
         source = f"file {args.lf_coefficients}"
     else:
-        design = load_design(args.design)
-        coeffs = None
-        source = f"design {args.design} (geometry and AVL aero blocks)"
+        design = load_design(args.design, variables=problem.variable_map)
+        budget = budget_of(args.budget, problem)
+        source = f"design {args.design} (geometry and AVL aero blocks, budget {budget.name})"
     plot_path = _check_plot_path(args.plot) if args.plot is not None else None
     out_dir = writable_dir(args.save) if args.save is not None else None  # last: creates it
-    names = MISSION_NAMES if args.mission == "all" else (args.mission,)
 
-    if coeffs is None:
-        progress(f"trajectory: low-fidelity coefficients of {source} ...")
-        coeffs = lf_coefficients_for_design(design)
-    sols = []
-    for name in names:
-        progress(f"trajectory: {name} ...")
-        sol = solve_mission_full(name, coeffs, raise_on_failure=False)
-        progress(f"trajectory: {name}: T = {sol.reference.T:.3f} s, thrust integral "
-                 f"{sol.reference.thrust_integral:.3f} N s, "
-                 f"{'feasible' if sol.reference.feasible else 'INFEASIBLE: ' + sol.message}, "
-                 f"{sol.reference.solve_time_s:.2f} s")
-        sols.append(sol)
+    progress(f"trajectory: {', '.join(names)} of {source} ...")
+    if args.lf_coefficients is not None:
+        refs = [solve_mission_full(m, coeffs, raise_on_failure=False,
+                                   limits=problem.limits).reference for m in problem.missions]
+    else:
+        ev = Evaluator(problem, budget, args.seed, through="trajectory").evaluate(design)
+        if not ev.success:
+            progress(f"trajectory: {ev.stage} failed: {ev.error}")
+            if args.json:
+                print_json({"missions": {}, "stage": ev.stage, "error": ev.error})
+            return 1
+        refs, coeffs = ev.references, ev.coefficients
+    for r in refs:
+        progress(f"trajectory: {r.mission}: T = {r.T:.3f} s, thrust integral "
+                 f"{r.thrust_integral:.3f} N s, {'feasible' if r.feasible else 'INFEASIBLE'}, "
+                 f"{r.solve_time_s:.2f} s")
     if out_dir is not None:
-        for sol in sols:
-            write_csv(sol.reference, out_dir / f"{sol.reference.mission}.csv")
-        progress(f"trajectory: wrote {len(sols)} CSV file(s) to {out_dir}")
+        for r in refs:
+            write_csv(r, out_dir / f"{r.mission}.csv")
+        progress(f"trajectory: wrote {len(refs)} CSV file(s) to {out_dir}")
     if plot_path is not None:
-        written = plot_references([s.reference for s in sols], plot_path)
+        written = plot_references(refs, plot_path, problem.limits)
         progress(f"trajectory: wrote {written}")
-    record = {
-        "missions": {s.reference.mission: mission_record(s) for s in sols},
-        "lf_coefficients": coeffs.to_dict(),
-    }
+    record = {"missions": {r.mission: mission_record(r) for r in refs},
+              "lf_coefficients": coeffs.to_dict()}
     if args.json:
         print_json(record)
     else:
@@ -235,9 +249,8 @@ def run(args: argparse.Namespace) -> int:
         hdr = f"  {'mission':<8} {'T [s]':>7} {'speed in/out [m/s]':>19} " \
               f"{'thrust int. [N s]':>17} {'objective':>10} {'feasible':>8} {'time [s]':>8}"
         print(hdr)
-        for s in sols:
-            r = s.reference
+        for r in refs:
             sp = f"{np.linalg.norm(r.xi[0, 6:9]):.2f}/{np.linalg.norm(r.xi[-1, 6:9]):.2f}"
             print(f"  {r.mission:<8} {r.T:>7.3f} {sp:>19} {r.thrust_integral:>17.3f} "
                   f"{r.objective:>10.3e} {str(bool(r.feasible)):>8} {r.solve_time_s:>8.2f}")
-    return 0 if all(s.reference.feasible for s in sols) else 1
+    return 0 if all(r.feasible for r in refs) else 1

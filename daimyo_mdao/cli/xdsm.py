@@ -4,8 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from daimyo_mdao.cli.common import add_json_option, print_json, progress, writable_dir
-from daimyo_mdao.problems.tailsitter_architecture import TAILSITTER_ARCHITECTURE
+from daimyo_mdao.cli.common import (
+    add_json_option,
+    add_problem_option,
+    print_json,
+    problem_of,
+    progress,
+    writable_dir,
+)
+from daimyo_mdao.problems.tailsitter_architecture import architecture_for
 from daimyo_mdao.xdsm import write_xdsm
 
 
@@ -20,23 +27,25 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="xdsm", metavar="DIR", help="output folder (default: xdsm)")
     p.add_argument("--name", default="daimyo_xdsm", help="base file name (default: daimyo_xdsm)")
     p.add_argument("--no-pdf", action="store_true", help="do not compile the PDF")
+    add_problem_option(p)
     add_json_option(p)
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Execute the subcommand."""
+    arch = architecture_for(problem_of(args).mission_names)
     out = writable_dir(args.out)
-    files = write_xdsm(TAILSITTER_ARCHITECTURE, out, name=args.name,
+    files = write_xdsm(arch, out, name=args.name,
                        build=False if args.no_pdf else None)
     if files.pdf is None and not args.no_pdf:
         progress("pdflatex not found on PATH: wrote the LaTeX sources only "
-                 "(compile NAME.tex in its folder once LaTeX is installed)")
+                 f"(compile {files.tex.name} in {files.tex.parent} once LaTeX is installed)")
     paths = [str(p) for p in files.paths()]
     if args.json:
         print_json({"files": paths, "tex": str(files.tex),
                     "pdf": None if files.pdf is None else str(files.pdf),
-                    "blocks": list(TAILSITTER_ARCHITECTURE.block_names)})
+                    "blocks": list(arch.block_names)})
         return 0
     for path in paths:
         print(path)

@@ -1,14 +1,20 @@
-"""What the BO driver keeps per evaluation, and the evaluated set it reports."""
+"""What the BO driver keeps per evaluation, and the evaluated set it reports.
+
+:class:`Task` is a design to evaluate, :class:`Record` its outcome as the driver keeps
+it and writes it into the recorded case's ``msg`` (:data:`MSG_KEY`), and
+:class:`EvaluatedSet` the evaluations of a run as the driver reports them.
+"""
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-__all__ = ["EvaluatedSet"]
+__all__ = ["EvaluatedSet", "Record", "Task", "flatten", "is_feasible", "split_vector"]
 
 #: key of the driver's JSON object in a recorded case's ``msg``
 MSG_KEY = "daimyo_bo"
@@ -66,13 +72,94 @@ class EvaluatedSet:
         """Design variables of one evaluation, by name, in model units."""
         return split_vector(self.X[row], self.design_vars)
 
+    @classmethod
+    def from_records(cls, records: Sequence["Record"],
+                     design_vars: tuple[tuple[str, int], ...],
+                     objectives: tuple[tuple[str, int], ...],
+                     constraints: tuple[tuple[str, int], ...],
+                     feasible: Callable[[np.ndarray | None], bool]) -> "EvaluatedSet":
+        """Return the evaluated set of the driver's records.
+
+        Parameters
+        ----------
+        records : sequence of Record
+            The evaluations, in order.
+        design_vars, objectives, constraints : tuple of (str, int)
+            Column layouts.
+        feasible : callable
+            ``feasible(g)`` of driver-scaled constraint values.
+
+        Returns
+        -------
+        EvaluatedSet
+            Model values (driver-scaled where a record has none), NaN where failed.
+        """
+        n = len(records)
+        n_x, n_y, n_g = (sum(s for _, s in lay) for lay in (design_vars, objectives,
+                                                             constraints))
+        X = np.full((n, n_x), np.nan)
+        Y = np.full((n, n_y), np.nan)
+        G = np.full((n, n_g), np.nan)
+        for i, r in enumerate(records):
+            if r.x_model is not None:
+                X[i] = r.x_model
+            if r.success:
+                Y[i] = r.y_model if r.y_model is not None else r.y
+                G[i] = r.g_model if r.g_model is not None else r.g
+        return cls(
+            X=X, U=np.array([r.u for r in records]).reshape(n, n_x), Y=Y, G=G,
+            success=np.array([r.success for r in records], dtype=bool),
+            feasible=np.array([r.success and feasible(r.g) for r in records], dtype=bool),
+            iteration=np.array([r.iteration for r in records], dtype=int),
+            design_vars=design_vars, objectives=objectives, constraints=constraints,
+        )
+
 
 def split_vector(vec: np.ndarray, layout: tuple[tuple[str, int], ...]) -> dict[str, np.ndarray]:
+    """Split a concatenated vector into named parts of the sizes in ``layout``."""
     out, i = {}, 0
     for name, size in layout:
         out[name] = np.array(vec[i:i + size])
         i += size
     return out
+
+
+def flatten(values: dict[str, Any], layout: tuple[tuple[str, int], ...]) -> np.ndarray:
+    """Concatenate named values in the order of ``layout`` (NaN for a missing name).
+
+    The inverse of :func:`split_vector`.
+    """
+    parts = []
+    for name, size in layout:
+        val = values.get(name)
+        if val is None:
+            parts.append(np.full(size, np.nan))
+        else:
+            parts.append(np.asarray(val, dtype=float).ravel()[:size])
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def is_feasible(g: np.ndarray | None, lower: np.ndarray, upper: np.ndarray) -> bool:
+    """Whether driver-scaled constraint values ``g`` lie within their bounds (None: no)."""
+    if g is None:
+        return False
+    return bool(np.all(g >= lower) and np.all(g <= upper))
+
+
+@dataclass
+class Task:
+    """One design to evaluate: unit-cube point and its place in the run.
+
+    ``hyper`` and ``log_acq`` are the hyperparameters and the acquisition value of the
+    proposal it comes from (None for the initial design), written into its record.
+    """
+
+    u: np.ndarray
+    iteration: int
+    index: int
+    mode: str
+    hyper: dict[str, Any] | None = None
+    log_acq: float | None = None
 
 
 @dataclass
@@ -97,6 +184,11 @@ class Record:
     snapshot: Any = field(default=None, repr=False)
 
     def to_msg(self, complete: bool = True) -> str:
+        """Return the case ``msg``: ``{"daimyo_bo": {...}}``.
+
+        ``complete=False`` marks an evaluation that did not finish (a resume evaluates
+        it again).
+        """
         info = {
             "complete": complete,
             "iteration": self.iteration,
@@ -114,6 +206,10 @@ class Record:
 
     @classmethod
     def from_msg(cls, msg: str, success: bool) -> "Record | None":
+        """Return the record a case ``msg`` holds.
+
+        None for a case of another driver or an incomplete one.
+        """
         try:
             info = json.loads(msg)[MSG_KEY]
         except (TypeError, ValueError, KeyError):
@@ -133,3 +229,14 @@ class Record:
             error=str(info.get("error", "")),
             q=None if info.get("q") is None else int(info["q"]),
         )
+
+
+def msg_iteration(msg: str) -> int | None:
+    """Return the driver iteration a case ``msg`` names (0: initial design), else None.
+
+    Incomplete cases (the run stopped inside them) count too.
+    """
+    try:
+        return int(json.loads(msg)[MSG_KEY]["iteration"])
+    except (TypeError, ValueError, KeyError):
+        return None

@@ -7,11 +7,11 @@ from typing import Any
 import numpy as np
 
 from daimyo_mdao.drivers.settings import BOSettings
+from daimyo_mdao.pareto import non_dominated, reference_point
 from daimyo_mdao.surrogates.acquisition import (
     HypervolumeImprovement,
     log_expected_improvement,
     log_probability_of_feasibility,
-    non_dominated,
 )
 
 __all__ = ["IMPROVEMENT_MODES", "LOG_FLOOR", "SafeAcquisition"]
@@ -38,7 +38,8 @@ class SafeAcquisition:
     feas_u : numpy.ndarray
         Unit-cube points considered feasible (evaluated, plus believed pending ones).
     ref : numpy.ndarray or None
-        HEI reference point; None: the feasible maxima plus ``ref_margin`` x range.
+        HEI reference point; None: :func:`daimyo_mdao.pareto.reference_point` of the
+        kriging means at ``feas_u`` with ``settings.ref_margin``.
     settings : BOSettings
         Driver settings.
     normals : numpy.ndarray or None
@@ -73,10 +74,9 @@ class SafeAcquisition:
             else:
                 front = means[non_dominated(means)]
                 if ref is None:
-                    # the paper's r = y_max + epsilon: maxima over the feasible observations
-                    hi, lo = means.max(axis=0), means.min(axis=0)
-                    span = np.where(hi > lo, hi - lo, 1.0)
-                    ref = hi + settings.ref_margin * span
+                    # the paper's r = y_max + epsilon (the framework's one rule, see
+                    # daimyo_mdao.pareto), over the means at the feasible points
+                    ref = reference_point(means, settings.ref_margin)
                 self.ref = ref
                 method = "exact" if normals is None else "mc"
                 self.hei = HypervolumeImprovement(front, ref, method, normals)

@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from daimyo_mdao.pareto import DEFAULT_REF_MARGIN
+
 __all__ = ["BOSettings"]
 
 
@@ -33,9 +35,11 @@ class BOSettings:
     n_mc_samples : int
         Base samples of the Monte Carlo HEI (scrambled Sobol, fixed per iteration).
     ref_margin : float
-        Reference point of the HEI (unless the driver's ``ref_point`` is given): the
-        maxima of the feasible evaluations plus this fraction of their range in each
-        objective (the paper's ``y_max + epsilon``).
+        Margin of the reference point (unless the driver's ``ref_point`` is given):
+        the maxima plus this fraction of their range in each objective (the paper's
+        ``y_max + epsilon``, :func:`daimyo_mdao.pareto.reference_point`), of the
+        kriging means at the feasible points for the HEI, of the initial design's
+        successful evaluations for the reported hypervolume.
     trend : {"constant", "linear"}
         Kriging trend (the paper's GLS polynomial ``m(x)``).
     noise : "ml" or float
@@ -71,7 +75,7 @@ class BOSettings:
 
     hei: Literal["auto", "exact", "mc"] = "auto"
     n_mc_samples: int = 256
-    ref_margin: float = 0.1
+    ref_margin: float = DEFAULT_REF_MARGIN
     trend: Literal["constant", "linear"] = "constant"
     noise: Literal["ml"] | float = "ml"
     noise_bounds: tuple[float, float] = (1e-10, 1.0)

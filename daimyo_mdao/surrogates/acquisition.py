@@ -4,12 +4,12 @@ Everything here is for *minimisation* and vectorised over candidate points:
 
 * :func:`expected_improvement` and its stable logarithm (paper Eq. EI);
 * :func:`probability_of_feasibility` of a Gaussian output within two-sided bounds;
-* :func:`non_dominated`, :func:`hypervolume` (any number of objectives);
-* :func:`box_decomposition` of the region a front does not dominate into disjoint
-  axis-aligned cells (Couckuyt, Deschrijver and Dhaene 2014, "Fast calculation of
-  multiobjective probability of improvement and expected improvement criteria for
-  Pareto optimization", J. Glob. Optim. 60), merged along the last objective so that
-  two objectives give the ``n + 1`` strips of the front;
+* :func:`~daimyo_mdao.pareto.non_dominated`, :func:`~daimyo_mdao.pareto.hypervolume`
+  and :func:`~daimyo_mdao.pareto.box_decomposition` of the region a front does not
+  dominate into disjoint axis-aligned cells (Couckuyt, Deschrijver and Dhaene 2014,
+  "Fast calculation of multiobjective probability of improvement and expected
+  improvement criteria for Pareto optimization", J. Glob. Optim. 60) are defined in
+  :mod:`daimyo_mdao.pareto` and re-exported here;
 * :func:`expected_hypervolume_improvement`: the exact HEI over those cells. For a cell
   ``[l, u]`` and independent Gaussian objectives the improvement inside it is
   ``prod_j (u_j - max(Y_j, l_j))^+`` whose expectation factorises into
@@ -26,6 +26,11 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.special import erfcx, log_ndtr, ndtr
+
+# the basic Pareto pieces live in daimyo_mdao.pareto; imported here for the HEI (and
+# re-exported, so that ``from daimyo_mdao.surrogates.acquisition import hypervolume``
+# keeps working)
+from daimyo_mdao.pareto import box_decomposition, clean_front, hypervolume, non_dominated
 
 __all__ = [
     "expected_improvement",
@@ -196,131 +201,6 @@ def log_probability_of_feasibility(
     out = np.where(log_b < log_a, two_sided, -np.inf)
     out = np.where(np.isneginf(log_b), log_a, out)
     return out
-
-
-def non_dominated(points: np.ndarray) -> np.ndarray:
-    """Mask of the points no other point dominates (minimisation, duplicates kept once).
-
-    Two objectives: one sort and a running minimum, O(n log n). More: points are
-    visited by increasing sum (no point can be dominated by a later one) and checked
-    against the kept set.
-
-    Parameters
-    ----------
-    points : numpy.ndarray
-        Objective vectors, shape (n, m).
-
-    Returns
-    -------
-    numpy.ndarray
-        Boolean mask, shape (n,).
-    """
-    pts = np.asarray(points, dtype=float)
-    n = pts.shape[0]
-    mask = np.zeros(n, dtype=bool)
-    if n == 0:
-        return mask
-    if pts.ndim == 1 or pts.shape[1] == 1:
-        mask[int(np.argmin(pts.reshape(n)))] = True
-        return mask
-    if pts.shape[1] == 2:
-        order = np.lexsort((pts[:, 1], pts[:, 0]))  # by f1, then f2
-        f2 = pts[order, 1]
-        prev_min = np.concatenate([[np.inf], np.minimum.accumulate(f2)[:-1]])
-        mask[order[f2 < prev_min]] = True
-        return mask
-    order = np.lexsort(pts.T[::-1])
-    order = order[np.argsort(pts[order].sum(axis=1), kind="stable")]
-    kept: list[int] = []
-    for i in order:
-        p = pts[i]
-        if kept and np.any(np.all(pts[kept] <= p, axis=1)):
-            continue  # dominated by, or equal to, a kept point
-        kept.append(int(i))
-    mask[kept] = True
-    return mask
-
-
-def _clean_front(front: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    """Return the non-dominated points of ``front`` that strictly dominate ``ref``."""
-    front = np.atleast_2d(np.asarray(front, dtype=float))
-    if front.size == 0:
-        return front.reshape(0, ref.size)
-    front = front[np.all(front < ref, axis=1)]
-    return front[non_dominated(front)]
-
-
-def box_decomposition(front: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Disjoint cells covering the part of ``{y <= ref}`` that ``front`` does not dominate.
-
-    Grid cells on the front's coordinates in the first ``m - 1`` objectives (Couckuyt
-    et al. 2014), each extended from ``-inf`` to the lowest front value that dominates
-    it in the last objective.
-
-    Parameters
-    ----------
-    front : numpy.ndarray
-        Objective vectors, shape (n, m); dominated points and points not below
-        ``ref`` are ignored.
-    ref : numpy.ndarray
-        Reference point, shape (m,).
-
-    Returns
-    -------
-    lower, upper : numpy.ndarray
-        Cell corners, shape (n_cells, m); lower corners may be ``-inf``.
-    """
-    ref = np.asarray(ref, dtype=float).ravel()
-    m = ref.size
-    pts = _clean_front(front, ref)
-    if pts.shape[0] == 0:
-        return np.full((1, m), -np.inf), ref[None, :].copy()
-    if m == 1:
-        return np.full((1, 1), -np.inf), np.array([[pts[:, 0].min()]])
-    grids = [np.concatenate(([-np.inf], np.unique(pts[:, j]), [ref[j]])) for j in range(m - 1)]
-    lows = np.meshgrid(*[g[:-1] for g in grids], indexing="ij")
-    highs = np.meshgrid(*[g[1:] for g in grids], indexing="ij")
-    lower = np.stack([a.ravel() for a in lows], axis=1)
-    upper = np.stack([a.ravel() for a in highs], axis=1)
-    covers = np.all(pts[None, :, : m - 1] <= lower[:, None, :], axis=2)  # (cells, n)
-    top = np.where(covers, pts[None, :, m - 1], ref[m - 1]).min(axis=1)
-    top = np.minimum(top, ref[m - 1])
-    keep = np.all(upper > lower, axis=1)
-    lower = np.hstack([lower, np.full((lower.shape[0], 1), -np.inf)])[keep]
-    upper = np.hstack([upper, top[:, None]])[keep]
-    return lower, upper
-
-
-def hypervolume(points: np.ndarray, ref: np.ndarray) -> float:
-    """Hypervolume dominated by ``points`` and bounded by ``ref`` (minimisation).
-
-    Parameters
-    ----------
-    points : numpy.ndarray
-        Objective vectors, shape (n, m).
-    ref : numpy.ndarray
-        Reference point, shape (m,).
-
-    Returns
-    -------
-    float
-        The Lebesgue measure of ``{y : p <= y <= ref for some p}``.
-    """
-    ref = np.asarray(ref, dtype=float).ravel()
-    pts = _clean_front(points, ref)
-    if pts.shape[0] == 0:
-        return 0.0
-    if ref.size == 1:
-        return float(ref[0] - pts[:, 0].min())
-    if ref.size == 2:
-        order = np.argsort(pts[:, 0])
-        p = pts[order]
-        widths = np.diff(np.append(p[:, 0], ref[0]))
-        return float(np.sum(widths * (ref[1] - p[:, 1])))
-    ideal = pts.min(axis=0)
-    lower, upper = box_decomposition(pts, ref)
-    sides = np.clip(upper - np.maximum(lower, ideal), 0.0, None)
-    return float(np.prod(ref - ideal) - np.sum(np.prod(sides, axis=1)))
 
 
 def expected_hypervolume_improvement(
@@ -498,7 +378,7 @@ class HypervolumeImprovement:
         if method == "mc" and normals is None:
             raise ValueError("method 'mc' needs base samples `normals`")
         self.ref = np.asarray(ref, dtype=float).ravel()
-        self.front = _clean_front(front, self.ref)
+        self.front = clean_front(front, self.ref)
         self.method = method
         self.normals = normals
         self.cells = box_decomposition(self.front, self.ref)

@@ -4,6 +4,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from daimyo_mdao.components.constants import PAPER_LIMITS
 from daimyo_mdao.components.design import GAIN_NAMES, preset_gains
 from daimyo_mdao.components.flight.controller import (
     GAIN_LOWER,
@@ -14,7 +15,7 @@ from daimyo_mdao.components.flight.controller import (
 )
 from daimyo_mdao.components.flight.disturbances import Disturbances
 from daimyo_mdao.components.flight.emulator import Emulator
-from daimyo_mdao.components.flight.emulator_types import U_LOWER, U_UPPER, Airframe
+from daimyo_mdao.components.flight.emulator_types import Airframe
 from daimyo_mdao.components.flight.plant import LFAeroModel
 from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
 from daimyo_mdao.errors import BadInputError
@@ -82,7 +83,7 @@ def test_commands_are_saturated_and_zero_gains_do_not_fly():
     ok = lf_emulator(d).fly([accelerating_turn(C)], STIFF_GAINS, n_samples=4, seed=0, record=True)
     assert ok.all_success
     u = ok.u[0]
-    assert np.all(u >= U_LOWER - 1e-12) and np.all(u <= U_UPPER + 1e-12)
+    assert np.all(u >= PAPER_LIMITS.lower - 1e-12) and np.all(u <= PAPER_LIMITS.upper + 1e-12)
 
 
 def test_controller_is_vectorised_over_gain_sets():

@@ -195,7 +195,7 @@ def test_mission_group_nested():
 @pytest.mark.parametrize("design", ["baseline", "design1"])
 def test_all_missions_feasible_with_own_aero_block(design):
     from daimyo_mdao.components.design import preset_design
-    from daimyo_mdao.components.trajectory.solve import lf_coefficients_for_design
+    from daimyo_mdao.problems.evaluation import lf_coefficients_for_design
 
     c = lf_coefficients_for_design(preset_design(design))
     for m in MISSION_NAMES:

@@ -24,11 +24,11 @@ from daimyo_mdao.components.aero.frames import (
 )
 from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
 from daimyo_mdao.components.aero.options import AeroOptions
-from daimyo_mdao.components.constants import RHO
+from daimyo_mdao.components.constants import DELTA_MAX, RHO
 from daimyo_mdao.components.flight.controller import CascadedController, trim_kwargs
 from daimyo_mdao.components.flight.disturbances import Disturbances
 from daimyo_mdao.components.flight.emulator import Emulator
-from daimyo_mdao.components.flight.emulator_types import U_UPPER, Airframe
+from daimyo_mdao.components.flight.emulator_types import Airframe
 from daimyo_mdao.components.flight.plant import LFAeroModel
 from daimyo_mdao.components.geometry.mass import geometry_and_mass
 from daimyo_mdao.components.trajectory.lf_model import LFCoefficients, rotation_matrix
@@ -147,7 +147,7 @@ def test_trim_schedule_values_fade_and_limits():
     ctrl = CascadedController(c, elevon_trim=0.05, trim_alpha=0.1, trim_slope=-0.8)
     v = _level(np.array([0.1, 0.15, 0.0, 0.1 + 1.0]), 20.0)
     np.testing.assert_allclose(ctrl.trim_deflection(v)[:3], [0.05, 0.05 - 0.04, 0.05 + 0.08])
-    assert ctrl.trim_deflection(v)[3] == pytest.approx(-U_UPPER[2])      # limited
+    assert ctrl.trim_deflection(v)[3] == pytest.approx(-DELTA_MAX)      # limited
     v = _level(np.array([0.3, 0.3, 0.3]), np.array([1.0, 3.5, 6.0]))
     np.testing.assert_allclose(ctrl.trim_deflection(v),
                                [0.05, 0.05 - 0.5 * 0.16, 0.05 - 0.16])   # faded in 2..5 m/s

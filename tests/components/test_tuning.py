@@ -112,8 +112,8 @@ def test_tuned_baseline_flies_every_sample_of_every_mission():
     from daimyo_mdao.components.aero.analysis import aero_analysis
     from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
     from daimyo_mdao.components.design import preset_design
-    from daimyo_mdao.components.flight.tuning import MISSIONS
     from daimyo_mdao.components.geometry.mass import geometry_and_mass
+    from daimyo_mdao.components.trajectory.missions import MISSION_NAMES as MISSIONS
     from daimyo_mdao.components.trajectory.solve import solve_mission
 
     design = preset_design("baseline")

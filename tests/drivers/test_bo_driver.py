@@ -8,7 +8,7 @@ import openmdao.api as om
 import pytest
 
 from daimyo_mdao.drivers import BOSettings, DaimyoBODriver
-from daimyo_mdao.surrogates.acquisition import hypervolume
+from daimyo_mdao.pareto import hypervolume
 
 BRANIN_MIN = 0.397887357729738  # Branin's global minimum (three minimisers)
 ZDT1_HV = 0.1 + 2.0 / 3.0 + 0.11  # true front, reference point (1.1, 1.1)

@@ -61,7 +61,8 @@ def _cases(path):
             "success": bool(case.success),
             "x": (float(case.get_val("u1")[0]), float(case.get_val("u2")[0])),
             "f": float(case.get_val("f")[0]) if case.success else None,
-            "rank": int(case.get_val("rank")[0]),
+            # an incomplete case (the run was killed inside it) records no rank: NaN
+            "rank": (int(r) if np.isfinite(r := float(case.get_val("rank")[0])) else None),
         })
     return rows
 

@@ -12,9 +12,11 @@ import pytest
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES
 from daimyo_mdao.drivers import DaimyoBODriver
 from daimyo_mdao.errors import BadInputError
+from daimyo_mdao.pareto import hypervolume as hypervolume_2d
+from daimyo_mdao.pareto import pareto_indices
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.daimyo_tailsitter import build_problem
-from daimyo_mdao.problems.run import hypervolume_2d, pareto_indices, report, run_daimyo
+from daimyo_mdao.problems.run import report, run_daimyo
 from daimyo_mdao.problems.tailsitter_architecture import outer_subsystem_names
 
 REPO = Path(__file__).resolve().parents[2]
