@@ -146,6 +146,7 @@ def check_designs(
     missions: Sequence[str] = MISSION_NAMES,
     disturbances: Disturbances | None = None,
     max_designs: int | None = None,
+    problem: ProblemSpec | None = None,
 ) -> dict[str, Any]:
     """Fly the Pareto designs of a finished ablation run (and the baseline) in the emulator.
 
@@ -185,7 +186,8 @@ def check_designs(
         key = f"seed={seed};gains={gains is not None};" + design_key(design)
         if key not in cache:
             cache[key] = emulator_check(design, budget, seed, missions=missions,
-                                        disturbances=disturbances, given_gains=gains)
+                                        disturbances=disturbances, given_gains=gains,
+                                        problem=problem)
             write_json(cache_path, cache)
         return cache[key]
 
@@ -281,7 +283,8 @@ def plot_check(ablation: dict[str, Any], path: Path) -> list[Path]:
 
 def make_post(missions: Sequence[str] = MISSION_NAMES,
               disturbances: Disturbances | None = None,
-              max_designs: int | None = None) -> Callable[[Path, dict, Budget, int], None]:
+              max_designs: int | None = None,
+              problem: ProblemSpec | None = None) -> Callable[[Path, dict, Budget, int], None]:
     """Return the ``post`` hook of :func:`run_daimyo` that adds the emulator checks.
 
     The hook writes ``summary["ablation"]`` (see :func:`check_designs`) and the
@@ -290,7 +293,7 @@ def make_post(missions: Sequence[str] = MISSION_NAMES,
 
     def post(folder: Path, summary: dict, budget: Budget, seed: int) -> None:
         ablation = check_designs(folder, summary, budget, seed, missions, disturbances,
-                                 max_designs)
+                                 max_designs, problem)
         summary["ablation"] = ablation
         plot_check(ablation, Path(folder) / PLOT_NAME)
         progress("ablation", f"{ablation['n_fly']} of {ablation['n_checked']} Pareto designs "
@@ -302,8 +305,8 @@ def make_post(missions: Sequence[str] = MISSION_NAMES,
 
 
 def run(budget: str | Path | Budget = "quick", out: str | Path = DEFAULT_OUT, seed: int = 0,
-        resume: bool = False, missions: Sequence[str] = MISSION_NAMES,
-        max_designs: int | None = None) -> int:
+        resume: bool = False, missions: Sequence[str] | None = None,
+        max_designs: int | None = None, problem: ProblemSpec | None = None) -> int:
     """Run the ablation into a run folder (``cases.sql``, ``summary.json``, plots).
 
     Parameters
@@ -316,10 +319,12 @@ def run(budget: str | Path | Budget = "quick", out: str | Path = DEFAULT_OUT, se
         Seed of every random stream.
     resume : bool
         Continue a killed run in ``out``.
-    missions : sequence of str
-        Missions flown.
+    missions : sequence of str, optional
+        Missions flown (default: the problem's).
     max_designs : int, optional
         Check at most this many Pareto designs in the emulator.
+    problem : ProblemSpec, optional
+        The co-design problem (default: the paper's tail-sitter).
 
     Returns
     -------
@@ -328,14 +333,18 @@ def run(budget: str | Path | Budget = "quick", out: str | Path = DEFAULT_OUT, se
     """
     from daimyo_mdao.problems.run import run_daimyo
 
-    missions = tuple(missions)
+    spec = problem_for(problem, missions)
+    missions = spec.mission_names
 
     def builder(b: Budget, s: int) -> om.Problem:
-        return build_problem(b, s, missions=missions)
+        return build_problem(b, s, problem=spec)
 
-    name = PROBLEM_NAME if missions == MISSION_NAMES else f"{PROBLEM_NAME}[{','.join(missions)}]"
+    base = PROBLEM_NAME if problem is None else f"{PROBLEM_NAME}:{spec.name}"
+    default = ProblemSpec.paper().mission_names if problem is None else problem.mission_names
+    name = base if missions == default else f"{base}[{','.join(missions)}]"
     return run_daimyo(budget, out, seed=seed, resume=resume, problem_name=name,
-                      builder=builder, post=make_post(missions, max_designs=max_designs))
+                      builder=builder, post=make_post(missions, max_designs=max_designs,
+                                                      problem=spec))
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

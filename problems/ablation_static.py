@@ -66,8 +66,6 @@ import openmdao.api as om
 
 from daimyo_mdao.components.design import (
     DESIGN_VARIABLE_NAMES,
-    DESIGN_VARIABLES,
-    preset_design,
 )
 from daimyo_mdao.components.flight.disturbances import Disturbances
 from daimyo_mdao.components.geometry.mass import geometry_and_mass
@@ -77,7 +75,8 @@ from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.daimyo_tailsitter import add_design_variables
 from daimyo_mdao.problems.emulator_check import emulator_check
 from daimyo_mdao.problems.evaluation import add_geometry_and_aero, aero_options
-from daimyo_mdao.problems.problem_spec import ProblemSpec
+from daimyo_mdao.problems.problem_file import problem_to_dict
+from daimyo_mdao.problems.problem_spec import ProblemSpec, problem_for
 from daimyo_mdao.problems.study_tools import (
     design_key,
     new_figure,
@@ -86,7 +85,6 @@ from daimyo_mdao.problems.study_tools import (
     save_figure,
     write_json,
 )
-from daimyo_mdao.problems.tailsitter_architecture import MISSION_NAMES
 
 #: Name stored in ``run.json``.
 PROBLEM_NAME = "ablation_static"
@@ -101,9 +99,11 @@ CHECKS_FILE = "emulator_checks.json"
 SUMMARY_FILE = "summary.json"
 
 
-def baseline_mass() -> float:
-    """Mass of the baseline design [kg] (the default mass budget)."""
-    return float(geometry_and_mass(preset_design("baseline"))["m"])
+def baseline_mass(problem: ProblemSpec | None = None) -> float:
+    """Mass of the problem's baseline design [kg] (the default mass budget)."""
+    problem = ProblemSpec.paper() if problem is None else problem
+    return float(geometry_and_mass(problem.baseline_design, problem.mass_model,
+                                   params=problem.mass, variables=problem.variable_map)["m"])
 
 
 def add_static_blocks(model: om.Group, seed: int = 0, aero_doe: int = STATIC_AERO_DOE,
@@ -125,6 +125,7 @@ def build_problem(
     *,
     mass_budget: float | None = None,
     verbose: bool = True,
+    problem: ProblemSpec | None = None,
 ) -> om.Problem:
     """Assemble the static design problem (maximum trimmed L/D at a mass budget).
 
@@ -139,6 +140,9 @@ def build_problem(
         Upper bound on the mass [kg] (default: the baseline's, :func:`baseline_mass`).
     verbose : bool
         Progress of the BO on stderr.
+    problem : ProblemSpec, optional
+        The co-design problem whose design space, vehicle and airfoil are used
+        (default: the paper's tail-sitter).
 
     Returns
     -------
@@ -148,12 +152,13 @@ def build_problem(
         ``|aero.delta_star| <= 15 deg``.
     """
     budget = Budget.quick() if budget is None else budget
-    m_max = baseline_mass() if mass_budget is None else float(mass_budget)
+    problem = ProblemSpec.paper() if problem is None else problem
+    m_max = baseline_mass(problem) if mass_budget is None else float(mass_budget)
     if not (math.isfinite(m_max) and m_max > 0.0):
         raise BadInputError(f"mass budget must be a positive number of kg, got {mass_budget!r}")
     prob = om.Problem(reports=False, name=PROBLEM_NAME)
-    add_static_blocks(prob.model, seed)
-    add_design_variables(prob.model)
+    add_static_blocks(prob.model, seed, problem=problem)
+    add_design_variables(prob.model, problem)
     prob.model.add_objective("L_over_D", scaler=-1.0)
     prob.model.add_constraint("geometry.m", upper=m_max, units="kg")
     prob.model.add_constraint("aero.delta_star", lower=-DELTA_LIMIT_DEG, upper=DELTA_LIMIT_DEG,
@@ -244,16 +249,18 @@ def plot_static_convergence(rows: list[dict[str, Any]], baseline_ld: float | Non
     return save_figure(fig, path)
 
 
-def _write_plots(folder: Path, summary: dict[str, Any], rows: list[dict[str, Any]]) -> None:
+def _write_plots(folder: Path, summary: dict[str, Any], rows: list[dict[str, Any]],
+                 problem: ProblemSpec) -> None:
     from daimyo_mdao.plots import plot_pareto, plot_planforms
 
     base = summary["baseline"] or {}
     plot_static_convergence(rows, base.get("L_over_D"), folder / "static_convergence")
-    designs = {"baseline": preset_design("baseline")}
+    designs = {"baseline": problem.baseline_design}
     if summary["pareto"]:
         designs["static design"] = summary["pareto"][0]["variables"]
-    lower = {n: DESIGN_VARIABLES[n].lower for n in DESIGN_VARIABLE_NAMES}
-    upper = {n: DESIGN_VARIABLES[n].upper for n in DESIGN_VARIABLE_NAMES}
+    spec = problem.variable_map
+    lower = {n: spec[n].lower for n in DESIGN_VARIABLE_NAMES}
+    upper = {n: spec[n].upper for n in DESIGN_VARIABLE_NAMES}
     plot_planforms(designs, (lower, upper), folder / "planforms")
     static = summary["pareto"][0] if summary["pareto"] else None
     flies = bool(static and static.get("flies"))
@@ -265,8 +272,9 @@ def _write_plots(folder: Path, summary: dict[str, Any], rows: list[dict[str, Any
 
 
 def run(budget: str | Path | Budget = "quick", out: str | Path = DEFAULT_OUT, seed: int = 0,
-        resume: bool = False, *, missions: Sequence[str] = MISSION_NAMES,
-        mass_budget: float | None = None, disturbances: Disturbances | None = None) -> int:
+        resume: bool = False, *, missions: Sequence[str] | None = None,
+        mass_budget: float | None = None, disturbances: Disturbances | None = None,
+        problem: ProblemSpec | None = None) -> int:
     """Run the static ablation into a run folder; return the exit status.
 
     Parameters
@@ -279,12 +287,14 @@ def run(budget: str | Path | Budget = "quick", out: str | Path = DEFAULT_OUT, se
         Seed of every random stream.
     resume : bool
         Continue the killed run in ``out`` without re-evaluating its cases.
-    missions : sequence of str
-        Missions flown in the emulator check.
+    missions : sequence of str, optional
+        Missions flown in the emulator check (default: the problem's).
     mass_budget : float, optional
         Mass bound [kg] (default: the baseline's mass).
     disturbances : Disturbances, optional
         Emulator stochasticity of the check.
+    problem : ProblemSpec, optional
+        The co-design problem (default: the paper's tail-sitter).
 
     Returns
     -------
@@ -301,14 +311,17 @@ def run(budget: str | Path | Budget = "quick", out: str | Path = DEFAULT_OUT, se
     budget = budget if isinstance(budget, Budget) else Budget.named(budget)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise BadInputError(f"seed must be a non-negative integer, got {seed!r}")
-    missions = tuple(missions)
-    m_max = baseline_mass() if mass_budget is None else float(mass_budget)
+    spec = problem_for(problem, missions)
+    missions = spec.mission_names
+    m_max = baseline_mass(spec) if mass_budget is None else float(mass_budget)
     folder = Path(out)
     meta = {"problem": PROBLEM_NAME, "budget": budget.to_dict(), "seed": seed,
             "mass_budget": m_max, "missions": list(missions)}
+    if problem is not None and problem != ProblemSpec.paper():
+        meta["problem_file"] = problem_to_dict(problem)
     check_run_folder(folder, meta, resume)  # bad folders refused before the setup; no write
     t0 = time.perf_counter()
-    prob = build_problem(budget, seed, mass_budget=m_max)
+    prob = build_problem(budget, seed, mass_budget=m_max, problem=spec)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", om.OpenMDAOWarning)
         prob.setup()
@@ -336,7 +349,8 @@ def run(budget: str | Path | Budget = "quick", out: str | Path = DEFAULT_OUT, se
         if key not in cache:
             progress("static", f"flying the {label} in the reality emulator (tuning the gains)")
             cache[key] = emulator_check(design, budget, seed, missions=missions,
-                                        disturbances=disturbances, given_gains=gains)
+                                        disturbances=disturbances, given_gains=gains,
+                                        problem=spec)
             write_json(cache_path, cache)
         res = cache[key]
         progress("static", f"{label}: " + (
@@ -344,8 +358,8 @@ def run(budget: str | Path | Budget = "quick", out: str | Path = DEFAULT_OUT, se
             else f"does NOT fly ({res['stage']}: {res['error']})"))
         return res
 
-    base_check = check(preset_design("baseline"), "baseline")
-    baseline = {"variables": preset_design("baseline"), "success": bool(base_check["flies"]),
+    base_check = check(spec.baseline_design, "baseline")
+    baseline = {"variables": spec.baseline_design, "success": bool(base_check["flies"]),
                 "gains": (base_check.get("tuning") or {}).get("gains"), **base_check}
     pareto: list[dict[str, Any]] = []
     ablation: dict[str, Any] = {
@@ -389,7 +403,7 @@ def run(budget: str | Path | Budget = "quick", out: str | Path = DEFAULT_OUT, se
         "ablation": ablation,
     }
     write_json(folder / SUMMARY_FILE, summary)
-    _write_plots(folder, summary, rows)
+    _write_plots(folder, summary, rows, spec)
     progress("static", f"done: {len(rows)} static evaluations ({summary['n_failed']} failed, "
                        f"{summary['n_feasible']} feasible); {summary['wall_time_s']:.0f} s; "
                        f"results in {folder}/")

@@ -58,15 +58,14 @@ from daimyo_mdao.components.design import (
     DESIGN_VARIABLE_NAMES,
     DESIGN_VARIABLES,
     GAIN_NAMES,
-    preset_design,
 )
 from daimyo_mdao.components.flight.disturbances import Disturbances
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.evaluation import OBJECTIVES, DesignEvaluationGroup
+from daimyo_mdao.problems.problem_file import problem_to_dict
 from daimyo_mdao.problems.problem_spec import ProblemSpec, problem_for
 from daimyo_mdao.problems.study_tools import new_figure, progress, save_figure, write_json
-from daimyo_mdao.problems.tailsitter_architecture import MISSION_NAMES
 
 #: Name stored in ``run.json``.
 PROBLEM_NAME = "parameter_study"
@@ -135,8 +134,8 @@ class ProgressDOEDriver(om.DOEDriver):
 
 
 def check_study(var: str, levels: int, var2: str | None = None, method: str = "fullfact",
-                ranges: Mapping[str, tuple[float, float]] | None = None
-                ) -> dict[str, tuple[float, float]]:
+                ranges: Mapping[str, tuple[float, float]] | None = None,
+                problem: ProblemSpec | None = None) -> dict[str, tuple[float, float]]:
     """Validate a study's arguments; return the range of each swept variable.
 
     Parameters
@@ -148,7 +147,9 @@ def check_study(var: str, levels: int, var2: str | None = None, method: str = "f
     method : {"fullfact", "lhs"}
         Design of experiments.
     ranges : mapping, optional
-        Name -> ``(lower, upper)`` within the paper's bounds (m, deg, -).
+        Name -> ``(lower, upper)`` within the problem's bounds (m, deg, -).
+    problem : ProblemSpec, optional
+        Whose bounds (default: the paper's); a fixed variable cannot be swept.
 
     Returns
     -------
@@ -162,11 +163,15 @@ def check_study(var: str, levels: int, var2: str | None = None, method: str = "f
         range outside the bounds or with lower >= upper, a range for a
         variable that is not swept.
     """
+    problem = ProblemSpec.paper() if problem is None else problem
+    variables = problem.variable_map
     names = [var] if var2 is None else [var, var2]
     for n in names:
-        if not isinstance(n, str) or n not in DESIGN_VARIABLES:
+        if not isinstance(n, str) or n not in variables:
             raise BadInputError(f"unknown design variable {n!r}; choose one of "
                                 f"{', '.join(DESIGN_VARIABLE_NAMES)}")
+        if n in problem.fixed_values:
+            raise BadInputError(f"{n} is fixed by the problem file; it cannot be swept")
     if var2 is not None and var2 == var:
         raise BadInputError(f"--var2 must differ from --var (both are {var!r})")
     if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or levels < 2:
@@ -179,7 +184,7 @@ def check_study(var: str, levels: int, var2: str | None = None, method: str = "f
         raise BadInputError(f"a range is given for {', '.join(extra)}, which is not swept")
     out = {}
     for n in names:
-        spec = DESIGN_VARIABLES[n]
+        spec = variables[n]
         lo, hi = ranges.get(n, (spec.lower, spec.upper))
         lo, hi = float(lo), float(hi)
         if not (math.isfinite(lo) and math.isfinite(hi)) or lo >= hi:
@@ -262,8 +267,8 @@ def build_problem(
     """
     problem = problem_for(problem, missions)
     budget = problem.budget if budget is None else budget
-    rng = check_study(var, levels, var2, method, ranges)
-    base = problem.with_design(preset_design("baseline") if base_design is None
+    rng = check_study(var, levels, var2, method, ranges, problem)
+    base = problem.with_design(problem.baseline_design if base_design is None
                                else base_design)
     problem.validate_design(base)
     cases = study_cases(rng, int(levels), method, seed)
@@ -399,13 +404,14 @@ def run(
     var2: str | None = None,
     method: str = "fullfact",
     ranges: Mapping[str, tuple[float, float]] | None = None,
-    missions: Sequence[str] = MISSION_NAMES,
+    missions: Sequence[str] | None = None,
+    problem: ProblemSpec | None = None,
 ) -> int:
     """Run a parameter study into a folder (``cases.sql``, ``study.json``, the plot).
 
     Parameters
     ----------
-    var, levels, var2, method, ranges, missions
+    var, levels, var2, method, ranges, missions, problem
         See :func:`build_problem`.
     budget : str, Path or Budget
         ``quick``, ``paper``, ``tiny``, a TOML file or a budget.
@@ -425,16 +431,19 @@ def run(
     budget = budget if isinstance(budget, Budget) else Budget.named(budget)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise BadInputError(f"seed must be a non-negative integer, got {seed!r}")
-    rng = check_study(var, levels, var2, method, ranges)
-    missions = tuple(missions)
+    spec = problem_for(problem, missions)
+    rng = check_study(var, levels, var2, method, ranges, spec)
+    missions = spec.mission_names
     folder = Path(out) if out is not None else default_out(var, var2)
     meta = {"problem": PROBLEM_NAME, "budget": budget.to_dict(), "seed": seed,
             "variables": list(rng), "levels": int(levels), "method": method,
             "ranges": {n: list(r) for n, r in rng.items()}, "missions": list(missions)}
+    if problem is not None and problem != ProblemSpec.paper():
+        meta["problem_file"] = problem_to_dict(problem)
     check_run_folder(folder, meta, resume=False)  # refused before the setup; no write
     t0 = time.perf_counter()
     prob = build_problem(var, levels, budget, seed, var2=var2, method=method, ranges=rng,
-                         missions=missions)
+                         problem=spec)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", om.OpenMDAOWarning)
         prob.setup()
@@ -446,7 +455,7 @@ def run(
     prob.run_driver()
     prob.cleanup()
     rows = read_study_cases(folder / CASES_FILE, list(rng))
-    base = preset_design("baseline")
+    base = spec.baseline_design
     summary = {
         **meta, "baseline": {n: base[n] for n in rng},
         "levels_of": {n: sorted({r["values"][n] for r in rows}) for n in rng},

@@ -318,9 +318,20 @@ def load_problem(path: str | Path) -> ProblemSpec:
         data = tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise BadInputError(f"problem file {str(path)!r} is not valid TOML: {exc}") from None
-    spec = problem_from_dict(data)
+    try:
+        spec = problem_from_dict(data)
+    except BadInputError as exc:  # name the file in every message
+        text = str(exc).removeprefix("problem file: ")
+        raise BadInputError(f"problem file {str(path)!r}: {text}") from None
     if spec.airfoil_file and not Path(spec.airfoil_file).is_absolute():
         spec = spec.replace(airfoil_file=str((path.parent / spec.airfoil_file).resolve()))
+    if spec.airfoil_file:
+        from daimyo_mdao.components.aero.airfoil import load_airfoil
+
+        try:  # a bad airfoil is bad input now, not an aero failure of every design later
+            load_airfoil(spec.airfoil_file)
+        except BadInputError as exc:
+            raise BadInputError(f"problem file {str(path)!r} [problem] airfoil: {exc}") from None
     return spec
 
 

@@ -22,6 +22,7 @@ plots
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import time
@@ -44,6 +45,8 @@ from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.jsonio import write_json
 from daimyo_mdao.pareto import hypervolume_history, pareto_indices, run_reference_point
 from daimyo_mdao.problems.budget import Budget
+from daimyo_mdao.problems.problem_file import problem_to_dict
+from daimyo_mdao.problems.problem_spec import ProblemSpec
 from daimyo_mdao.runfolder import (
     CASES_FILE,
     check_case_file,
@@ -178,16 +181,18 @@ def write_plots(folder: Path, summary: dict[str, Any]) -> list[Path]:
     return paths
 
 
-def evaluate_baseline(prob: om.Problem, folder: Path) -> dict[str, Any]:
-    """Evaluate (or, on resume, reload) the baseline design through the whole model."""
+def evaluate_baseline(prob: om.Problem, folder: Path,
+                      problem: ProblemSpec | None = None) -> dict[str, Any]:
+    """Evaluate (or, on resume, reload) the problem's baseline design through the whole model."""
     from daimyo_mdao.problems.daimyo_tailsitter import gains_of, set_design
 
     path = folder / BASELINE_FILE
     cached = mpi.on_root(_read_json, path)  # rank 0 decides, every rank gets the same
     if cached is not None:
         return cached
-    design = preset_design("baseline")
-    set_design(prob, design)
+    problem = ProblemSpec.paper() if problem is None else problem
+    design = problem.baseline_design
+    set_design(prob, design, problem)
     t0 = time.perf_counter()
     _progress("evaluating the baseline design")
     res: dict[str, Any] = {"variables": design}
@@ -218,6 +223,7 @@ def run_daimyo(
     problem_name: str = "daimyo_tailsitter",
     builder: Callable[..., om.Problem] | None = None,
     post: Callable[[Path, dict[str, Any], Budget, int], None] | None = None,
+    problem: ProblemSpec | None = None,
 ) -> int:
     """Run a DAIMYO problem into an output folder; return the exit status.
 
@@ -232,12 +238,18 @@ def run_daimyo(
     resume : bool
         Continue the run recorded in ``out`` without re-evaluating its cases.
     problem_name : str
-        Stored in ``run.json``.
+        Stored in ``run.json`` (the problem's own name when ``problem`` is given and
+        no builder).
     builder : callable, optional
-        ``builder(budget, seed) -> om.Problem`` (default: the DAIMYO problem).
+        ``builder(budget, seed) -> om.Problem`` (default: the DAIMYO problem of
+        ``problem``).
     post : callable, optional
         Extra work after the summary (``post(folder, summary, budget, seed)``),
-        e.g. the reality gap of the Pareto designs.
+        e.g. the reality gap of the Pareto designs (the default with the DAIMYO
+        problem).
+    problem : ProblemSpec, optional
+        The co-design problem (default: the paper's tail-sitter); a resumed run must
+        be of the same problem.
 
     Returns
     -------
@@ -248,13 +260,22 @@ def run_daimyo(
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise BadInputError(f"seed must be a non-negative integer, got {seed!r}")
     folder = Path(out)
-    meta = {"problem": problem_name, "budget": budget.to_dict(), "seed": seed}
+    spec = ProblemSpec.paper() if problem is None else problem
+    if builder is None and problem is not None:
+        problem_name = problem.name
+    meta: dict[str, Any] = {"problem": problem_name, "budget": budget.to_dict(), "seed": seed}
+    if problem is not None and problem != ProblemSpec.paper():
+        meta["problem_file"] = problem_to_dict(problem)
     check_run_folder(folder, meta, resume)  # bad folders refused before the setup; no write
     if builder is None:
-        from daimyo_mdao.problems.daimyo_tailsitter import build_problem as builder
+        from daimyo_mdao.problems.daimyo_tailsitter import build_problem
         from daimyo_mdao.problems.reality_gap import run_gap_post
 
-        post = run_gap_post if post is None else post
+        def builder(b: Budget, s: int) -> om.Problem:
+            return build_problem(b, s, problem=spec)
+
+        if post is None:
+            post = functools.partial(run_gap_post, problem=spec)
     t0 = time.perf_counter()
     # Set the problem up before anything is written: ``openmdao n2`` stops a script
     # after final_setup, and must not leave a half-made run folder behind.
@@ -268,7 +289,7 @@ def run_daimyo(
         prob.driver.options["resume"] = True
         prob.driver.options["resume_file"] = str(source)
     prob.driver.add_recorder(om.SqliteRecorder(str(folder / CASES_FILE)))
-    baseline = evaluate_baseline(prob, folder)
+    baseline = evaluate_baseline(prob, folder, spec)
     _progress(f"outer BO: {budget.n_initial} initial designs + up to {budget.max_iterations} "
               f"iterations (budget {budget.name}, seed {seed})")
     prob.run_driver()  # every rank: the driver shares out the evaluations

@@ -49,17 +49,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute the subcommand."""
+    from daimyo_mdao.cli.common import budget_of, problem_of
     from daimyo_mdao.errors import BadInputError
-    from daimyo_mdao.problems.budget import Budget
 
-    budget = Budget.named(args.budget)  # bad budget: error before anything is written
+    # bad budget or problem file: error before anything is written
+    problem = problem_of(args)
+    budget = budget_of(args.budget or ("problem" if args.problem else "quick"), problem)
+    problem = problem if args.problem else None
     out = Path(args.out) if args.out is not None else STUDIES[args.study]
     if args.study == "no-emulator":
         if args.mass_budget is not None:
             raise BadInputError("--mass-budget applies to --study static only")
         from daimyo_mdao.problems.ablation_no_emulator import run as run_study
 
-        return run_study(budget, out, seed=args.seed, resume=args.resume)
+        return run_study(budget, out, seed=args.seed, resume=args.resume, problem=problem)
     import math
 
     if args.mass_budget is not None and not (math.isfinite(args.mass_budget)
@@ -69,4 +72,4 @@ def run(args: argparse.Namespace) -> int:
     from daimyo_mdao.problems.ablation_static import run as run_static
 
     return run_static(budget, out, seed=args.seed, resume=args.resume,
-                      mass_budget=args.mass_budget)
+                      mass_budget=args.mass_budget, problem=problem)

@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from daimyo_mdao.cli.common import add_problem_option
+
 
 def _seed(text: str) -> int:
     try:
@@ -41,8 +43,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    dest="range1", help="range of --var within its bounds (m, deg, -)")
     p.add_argument("--range2", nargs=2, type=float, default=None, metavar=("LO", "HI"),
                    help="range of --var2 within its bounds")
-    p.add_argument("--budget", default="quick", metavar="quick|paper|FILE",
-                   help="inner-loop budget preset or TOML file (default quick)")
+    p.add_argument("--budget", default=None, metavar="quick|paper|tiny|FILE",
+                   help="inner-loop budget preset or TOML file (default quick; with "
+                        "--problem: the problem file's [budget])")
+    add_problem_option(p)
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output folder (default out/study-<var>[-<var2>])")
     p.add_argument("--seed", type=_seed, default=0, help="seed of every random stream")
@@ -51,8 +55,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute the subcommand."""
+    from daimyo_mdao.cli.common import budget_of, problem_of
     from daimyo_mdao.errors import BadInputError
-    from daimyo_mdao.problems.budget import Budget
     from daimyo_mdao.problems.parameter_study import check_study, default_out
     from daimyo_mdao.problems.parameter_study import run as run_study
 
@@ -64,8 +68,10 @@ def run(args: argparse.Namespace) -> int:
             raise BadInputError("--range2 needs --var2")
         ranges[args.var2] = tuple(args.range2)
     # every check before anything is written
-    check_study(args.var, args.levels, args.var2, args.method, ranges)
-    budget = Budget.named(args.budget)
+    problem = problem_of(args)
+    check_study(args.var, args.levels, args.var2, args.method, ranges, problem)
+    budget = budget_of(args.budget or ("problem" if args.problem else "quick"), problem)
     out = Path(args.out) if args.out is not None else default_out(args.var, args.var2)
     return run_study(args.var, args.levels, budget, out, args.seed, var2=args.var2,
-                     method=args.method, ranges=ranges or None)
+                     method=args.method, ranges=ranges or None,
+                     problem=problem if args.problem else None)

@@ -62,7 +62,7 @@ def _run_command(key):
 _REAL_SETUP, _REAL_FINAL_SETUP = om.Problem.setup, om.Problem.final_setup
 
 
-def _stand_in_problem(budget, seed):
+def _stand_in_problem(budget, seed, **_kwargs):
     prob = om.Problem(reports=False)
     prob.model.add_subsystem("c", om.ExecComp("y = x**2"), promotes=["*"])
     prob.model.add_design_var("x", lower=-1.0, upper=1.0)
@@ -177,6 +177,38 @@ def test_bad_budget_file(name, command, guard, capfd):
     check_refused(command + ["--budget", CORPUS / name, "--out", out], guard, capfd,
                   match="budget")
     assert not out.exists()
+
+
+#: Every command that reads ``--problem FILE``, with the options that make it start.
+PROBLEM_COMMANDS = {
+    **RUN_COMMANDS,
+    "fly": ["fly"], "trajectory": ["trajectory"], "aero": ["aero"], "geometry": ["geometry"],
+    "xdsm": ["xdsm"], "n2": ["n2"],
+}
+
+
+# ----------------------------------------------------------------------- problem files
+@pytest.mark.parametrize("name", _corpus("problem"))
+@pytest.mark.parametrize("command", list(PROBLEM_COMMANDS.values()), ids=list(PROBLEM_COMMANDS))
+def test_bad_problem_file(name, command, guard, capfd):
+    out = guard / "out"
+    argv = command + ["--problem", CORPUS / name]
+    if command[0] in ("run", "ablation", "study"):
+        argv += ["--out", out]
+    check_refused(argv, guard, capfd, match="problem file")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("name", _corpus("problem"))
+def test_problem_check_refuses(name, guard, capfd):
+    check_refused(["problem", "--check", CORPUS / name], guard, capfd, match="problem file")
+
+
+def test_problem_write_refuses_existing_file(guard, capfd):
+    (guard / "mine.toml").write_text("# mine\n")
+    check_refused(["problem", "--write", guard / "mine.toml"], guard, capfd, match="exists")
+    check_refused(["problem", "--write", guard / "nofolder" / "p.toml"], guard, capfd,
+                  match="does not exist")
 
 
 @pytest.mark.parametrize("argv, match", [
@@ -413,7 +445,7 @@ def test_report_of_a_folder_without_a_run(guard, case_file, capfd):
 
 def test_every_subcommand_is_covered():
     covered = {"run", "geometry", "aero", "trajectory", "fly", "xdsm", "n2", "ablation",
-               "study"}  # the run module also holds report
+               "study", "problem"}  # the run module also holds report
     missing = set(SUBCOMMANDS) - covered
     assert not missing, f"add bad-input cases for {sorted(missing)} to this file"
 
