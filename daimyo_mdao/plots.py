@@ -45,13 +45,14 @@ REALITY_GAP_METRICS: dict[str, tuple[str, float]] = {
 # --------------------------------------------------------------------------- output
 
 
-def _figure(width: float, height: float) -> Figure:
+def new_figure(width: float, height: float) -> Figure:
+    """Return a matplotlib figure on the Agg canvas (never pyplot: no backend change)."""
     fig = Figure(figsize=(width, height), layout="constrained")
     FigureCanvasAgg(fig)
     return fig
 
 
-def _save(fig: Figure, path: str | Path) -> list[Path]:
+def save_figure(fig: Figure, path: str | Path) -> list[Path]:
     """Write ``fig`` as PNG and PDF next to ``path``; return the two paths."""
     base = Path(path)
     if base.suffix.lower() in (".png", ".pdf"):
@@ -130,7 +131,7 @@ def plot_pareto(
     if labels is not None and len(labels) != idx.size:
         raise ValueError("labels must have one entry per Pareto design")
 
-    fig = _figure(6.4, 4.8)
+    fig = new_figure(6.4, 4.8)
     ax = fig.add_subplot()
     finite = np.isfinite(mean) & np.isfinite(var)
     good = ok & finite
@@ -170,7 +171,7 @@ def plot_pareto(
     ax.set_title(title, fontsize=10)
     ax.grid(True, lw=0.4, alpha=0.5)
     ax.legend(fontsize=8, loc="best")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # --------------------------------------------------------------------------- planforms
@@ -335,7 +336,7 @@ def plot_planforms(
     width = 3.0 * ncols
     panel_height = 0.85 * width / ncols * (xmax - xmin + 2 * pad) / (ymax + 0.02)
     height = nrows * (panel_height + 0.55) + 0.35
-    fig = _figure(width, max(height, 2.5))
+    fig = new_figure(width, max(height, 2.5))
     colors = ["tab:gray", "tab:gray"] if bounds is not None else []
     palette = ["tab:orange", "tab:blue", "tab:green", "tab:purple", "tab:red", "tab:brown",
                "tab:pink", "tab:olive", "tab:cyan"]
@@ -362,7 +363,7 @@ def plot_planforms(
         ax.set_ylabel("x (aft) [m]", fontsize=8)
     fig.suptitle("Half planforms (dashed: elevon hinge line, o: propeller, +: cog)",
                  fontsize=9)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # --------------------------------------------------------------------------- convergence
@@ -406,7 +407,7 @@ def plot_convergence(
             arr = arr[:, None]
         names = [f"objective {k + 1}" for k in range(arr.shape[1])]
         cols = [arr[:, k] for k in range(arr.shape[1])]
-    fig = _figure(6.4, 2.0 + 1.6 * len(cols))
+    fig = new_figure(6.4, 2.0 + 1.6 * len(cols))
     axes = fig.subplots(1 + len(cols), 1, sharex=True, squeeze=False)[:, 0]
     axes[0].plot(np.arange(1, hv.size + 1), hv, color="tab:blue", marker=".", ms=3, lw=1.2)
     axes[0].set_ylabel("hypervolume")
@@ -426,7 +427,7 @@ def plot_convergence(
                      va="bottom", fontsize=8)
     axes[-1].set_xlabel("iteration")
     fig.suptitle("Convergence of the outer optimisation", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # --------------------------------------------------------------------------- reality gap
@@ -496,7 +497,7 @@ def plot_reality_gap(
 
     ncols = 2 if len(metrics) > 1 else 1
     nrows = math.ceil(len(metrics) / ncols)
-    fig = _figure(5.2 * ncols, 2.9 * nrows + 0.6)
+    fig = new_figure(5.2 * ncols, 2.9 * nrows + 0.6)
     axes = fig.subplots(nrows, ncols, squeeze=False)
     width = 0.8 / len(designs)
     xs = np.arange(len(missions))
@@ -524,4 +525,4 @@ def plot_reality_gap(
     fig.legend(handles, labels, loc="outside lower center", ncols=min(len(designs), 6),
                fontsize=8)
     fig.suptitle("Reality gap: low-fidelity reference vs emulator flight", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)

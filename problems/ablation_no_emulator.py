@@ -58,18 +58,15 @@ from typing import Any, Callable, Sequence
 import openmdao.api as om
 
 from daimyo_mdao.components.flight.disturbances import Disturbances
-from daimyo_mdao.drivers import DaimyoBODriver
+from daimyo_mdao.plots import new_figure, save_figure
 from daimyo_mdao.problems.budget import Budget
-from daimyo_mdao.problems.daimyo_tailsitter import add_design_variables
+from daimyo_mdao.problems.daimyo_tailsitter import build_problem as build_daimyo
 from daimyo_mdao.problems.emulator_check import emulator_check
-from daimyo_mdao.problems.evaluation import OBJECTIVES, DesignEvaluationGroup
 from daimyo_mdao.problems.problem_spec import ProblemSpec, problem_for
 from daimyo_mdao.problems.study_tools import (
     design_key,
-    new_figure,
     progress,
     read_json,
-    save_figure,
     write_json,
 )
 from daimyo_mdao.problems.tailsitter_architecture import MISSION_NAMES
@@ -118,24 +115,9 @@ def build_problem(
         low-fidelity plant (``aero="lf"``) and sums the references' thrust
         integrals (``reference_thrust``).
     """
-    problem = problem_for(problem, missions)
-    budget = problem.budget if budget is None else budget
-    model = DesignEvaluationGroup(problem=problem, budget=budget, seed=seed, aero="lf",
-                                  disturbances=disturbances, reference_thrust=True)
-    model.set_fixed_design()
-    prob = om.Problem(model, reports=False, name=PROBLEM_NAME)
-    add_design_variables(prob.model, problem)
-    for obj in OBJECTIVES:
-        prob.model.add_objective(obj)
-    prob.driver = DaimyoBODriver(
-        n_initial=budget.n_initial, max_iterations=budget.max_iterations,
-        stop_fraction=budget.stop_fraction, q=budget.batch_size, seed=seed, verbose=verbose,
-    )
-    prob.driver.recording_options["includes"] = ["tuning.gains", "tuning.fcp_mean",
-                                                 "reference_thrust"]
-    prob.driver.recording_options["record_desvars"] = True
-    prob.driver.recording_options["record_objectives"] = True
-    return prob
+    return build_daimyo(budget, seed, problem=problem_for(problem, missions),
+                        disturbances=disturbances, aero="lf", verbose=verbose,
+                        reference_thrust=True, name=PROBLEM_NAME)
 
 
 def check_designs(

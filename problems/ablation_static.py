@@ -71,6 +71,7 @@ from daimyo_mdao.components.flight.disturbances import Disturbances
 from daimyo_mdao.components.geometry.mass import geometry_and_mass
 from daimyo_mdao.drivers import DaimyoBODriver
 from daimyo_mdao.errors import BadInputError
+from daimyo_mdao.plots import new_figure, save_figure
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.daimyo_tailsitter import add_design_variables
 from daimyo_mdao.problems.emulator_check import emulator_check
@@ -79,10 +80,8 @@ from daimyo_mdao.problems.problem_file import problem_to_dict
 from daimyo_mdao.problems.problem_spec import ProblemSpec, problem_for
 from daimyo_mdao.problems.study_tools import (
     design_key,
-    new_figure,
     progress,
     read_json,
-    save_figure,
     write_json,
 )
 

@@ -73,6 +73,8 @@ def build_problem(
     disturbances: Disturbances | None = None,
     aero: str = "hf",
     verbose: bool = True,
+    reference_thrust: bool = False,
+    name: str | None = None,
 ) -> om.Problem:
     """Assemble the DAIMYO outer loop around the inner subproblems.
 
@@ -90,6 +92,11 @@ def build_problem(
         Emulator plant (``"lf"``: the ablation without the reality emulator).
     verbose : bool
         Progress of the outer BO on stderr.
+    reference_thrust : bool
+        Also compute and record ``reference_thrust``, the sum of the references'
+        thrust integrals (the low-fidelity ablation's comparison).
+    name : str, optional
+        OpenMDAO problem name (default: the problem's).
 
     Returns
     -------
@@ -100,9 +107,9 @@ def build_problem(
     problem = ProblemSpec.paper() if problem is None else problem
     budget = problem.budget if budget is None else budget
     model = DesignEvaluationGroup(problem=problem, budget=budget, seed=seed, aero=aero,
-                                  disturbances=disturbances)
+                                  disturbances=disturbances, reference_thrust=reference_thrust)
     model.set_fixed_design()
-    prob = om.Problem(model, comm=mpi.default_comm(), reports=False, name=problem.name)
+    prob = om.Problem(model, comm=mpi.default_comm(), reports=False, name=name or problem.name)
     add_design_variables(prob.model, problem)
     for obj in OBJECTIVES:
         prob.model.add_objective(obj)
@@ -110,7 +117,8 @@ def build_problem(
         n_initial=budget.n_initial, max_iterations=budget.max_iterations,
         stop_fraction=budget.stop_fraction, q=budget.batch_size, seed=seed, verbose=verbose,
     )
-    prob.driver.recording_options["includes"] = ["tuning.gains", "tuning.fcp_mean"]
+    prob.driver.recording_options["includes"] = (["tuning.gains", "tuning.fcp_mean"]
+                                                 + ["reference_thrust"] * reference_thrust)
     prob.driver.recording_options["record_desvars"] = True
     prob.driver.recording_options["record_objectives"] = True
     return prob

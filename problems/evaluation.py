@@ -48,7 +48,8 @@ from daimyo_mdao.problems.tailsitter_architecture import mission_subsystem_names
 from daimyo_mdao.uncertainty import MonteCarloUPComp
 
 __all__ = ["OBJECTIVES", "DesignEvaluation", "DesignEvaluationGroup", "Evaluator",
-           "LFCoefficientsComp", "aero_options", "emulator_settings", "evaluate_design",
+           "LFCoefficientsComp", "add_reference_thrust", "aero_options", "emulator_settings",
+           "evaluate_design",
            "failure_stage", "lf_coefficients_for_design", "tuning_settings"]
 
 #: Promoted names of the two objectives.
@@ -153,6 +154,27 @@ def add_geometry_and_aero(group: om.Group, problem: ProblemSpec, options: AeroOp
         group.connect(f"aero.{n}", f"aero.lf.{n}")
 
 
+def add_reference_thrust(group: om.Group, missions: Sequence[str]) -> None:
+    """Add ``reference`` computing ``reference_thrust``, the sum of the references' thrust.
+
+    Parameters
+    ----------
+    group : om.Group
+        Holds one ``ocp_<mission>`` block per mission (``thrust_integral`` [N s]).
+    missions : sequence of str
+        The missions, in order.
+    """
+    missions = tuple(missions)
+    expr = "reference_thrust = " + " + ".join(missions)
+    kwargs: dict[str, Any] = {m: {"units": "N*s", "val": 0.0} for m in missions}
+    kwargs["reference_thrust"] = {"units": "N*s", "val": 0.0}
+    group.add_subsystem("reference", om.ExecComp(expr, **kwargs),
+                        promotes_outputs=["reference_thrust"])
+    for name in missions:
+        _, ocp = mission_subsystem_names(name, missions)
+        group.connect(f"{ocp}.thrust_integral", f"reference.{name}")
+
+
 class DesignEvaluationGroup(om.Group):
     """The inner loops of one design evaluation (every XDSM block but the outer driver).
 
@@ -247,14 +269,7 @@ class DesignEvaluationGroup(om.Group):
         self.connect("flight.thrust_samples", "up.values")
         self.connect("flight.sample_success", "up.success")
         if self.options["reference_thrust"]:
-            expr = "reference_thrust = " + " + ".join(names)
-            kwargs: dict[str, Any] = {m: {"units": "N*s", "val": 0.0} for m in names}
-            kwargs["reference_thrust"] = {"units": "N*s", "val": 0.0}
-            self.add_subsystem("reference", om.ExecComp(expr, **kwargs),
-                               promotes_outputs=["reference_thrust"])
-            for name in names:
-                _, ocp = mission_subsystem_names(name, names)
-                self.connect(f"{ocp}.thrust_integral", f"reference.{name}")
+            add_reference_thrust(self, names)
 
     def set_fixed_design(self) -> None:
         """Hold the problem's fixed design variables (set the defaults of their inputs)."""

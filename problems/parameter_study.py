@@ -61,11 +61,12 @@ from daimyo_mdao.components.design import (
 )
 from daimyo_mdao.components.flight.disturbances import Disturbances
 from daimyo_mdao.errors import BadInputError
+from daimyo_mdao.plots import new_figure, save_figure
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.evaluation import OBJECTIVES, DesignEvaluationGroup
 from daimyo_mdao.problems.problem_file import problem_to_dict
 from daimyo_mdao.problems.problem_spec import ProblemSpec, problem_for
-from daimyo_mdao.problems.study_tools import new_figure, progress, save_figure, write_json
+from daimyo_mdao.problems.study_tools import progress, write_json
 
 #: Name stored in ``run.json``.
 PROBLEM_NAME = "parameter_study"

@@ -267,6 +267,7 @@ def run_daimyo(
     if problem is not None and problem != ProblemSpec.paper():
         meta["problem_file"] = problem_to_dict(problem)
     check_run_folder(folder, meta, resume)  # bad folders refused before the setup; no write
+    daimyo = builder is None
     if builder is None:
         from daimyo_mdao.problems.daimyo_tailsitter import build_problem
         from daimyo_mdao.problems.reality_gap import run_gap_post
@@ -285,6 +286,8 @@ def run_daimyo(
         prob.setup(**mpi.setup_options())
         prob.final_setup()
     source = mpi.on_root(prepare_run_folder, folder, meta, resume)  # once, result to all
+    if daimyo:  # the problem's XDSM beside its results (a fifth mission: a fifth pair)
+        mpi.on_root(_write_run_xdsm, folder, spec.mission_names)
     if resume:
         prob.driver.options["resume"] = True
         prob.driver.options["resume_file"] = str(source)
@@ -295,15 +298,28 @@ def run_daimyo(
     prob.run_driver()  # every rank: the driver shares out the evaluations
     prob.cleanup()
     if mpi.is_root():  # rank 0 recorded every case; it alone writes and prints
-        _finish_run(folder, prob, baseline, budget, seed, post, t0)
+        _finish_run(folder, prob, baseline, budget, seed, post, t0, spec.mission_names)
     mpi.barrier()
     return 0
 
 
+def _write_run_xdsm(folder: Path, missions: tuple[str, ...]) -> None:
+    """Write ``xdsm.tex``/``xdsm.tikz`` (and ``xdsm.pdf`` where LaTeX is) of the problem."""
+    from daimyo_mdao.problems.tailsitter_architecture import architecture_for
+    from daimyo_mdao.xdsm import write_xdsm
+
+    try:
+        write_xdsm(architecture_for(missions), folder, name="xdsm", build=None)
+    except Exception as exc:  # noqa: BLE001 -- a broken LaTeX install must not stop the run
+        _progress(f"XDSM not written ({exc})")
+
+
 def _finish_run(folder: Path, prob: om.Problem, baseline: dict[str, Any], budget: Budget,
-                seed: int, post: Callable | None, t0: float) -> None:
+                seed: int, post: Callable | None, t0: float,
+                missions: tuple[str, ...] = ()) -> None:
     """Write summary.json and the plots of a finished run (rank 0 only under MPI)."""
     summary = summarize(folder, wall_time_s=time.perf_counter() - t0)
+    summary["missions"] = list(missions)
     summary["baseline"] = baseline
     summary["stop_reason"] = getattr(prob.driver, "stop_reason", "")
     if post is not None:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -130,69 +129,6 @@ def write_csv(ref, path: Path) -> None:
                fmt="%.10g")
 
 
-def plot_references(refs: list, path: Path, limits: Any = None) -> Path:
-    """Figure of position, attitude, body rates and inputs per mission with the limits.
-
-    Parameters
-    ----------
-    refs : list of ReferenceTrajectory
-        One column per mission.
-    path : Path
-        Output file; the suffix selects the format (``.png`` when none).
-
-    Returns
-    -------
-    Path
-        The written file.
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from daimyo_mdao.components.constants import PAPER_LIMITS
-
-    limits = PAPER_LIMITS if limits is None else limits
-
-    if not path.suffix:
-        path = path.with_suffix(".png")
-    ncol = len(refs)
-    fig = Figure(figsize=(3.6 * ncol + 0.6, 11.0), layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(5, ncol, squeeze=False, sharex="col")
-    deg = 180.0 / math.pi
-    for j, ref in enumerate(refs):
-        t = ref.t
-        ax = axes[:, j]
-        for k, lab in enumerate(("x", "y", "z")):
-            ax[0].plot(t, ref.xi[:, k], label=lab)
-        for k, lab in enumerate(("psi", "phi", "theta")):
-            ax[1].plot(t, ref.xi[:, 3 + k] * deg, label=lab)
-        for k, lab in enumerate(("omega_x", "omega_y", "omega_z")):
-            ax[2].plot(t, ref.xi[:, 9 + k] * deg, label=lab)
-        ax[3].plot(t, ref.u[:, 0], label="T1 (left)")
-        ax[3].plot(t, ref.u[:, 1], "--", label="T2 (right)")
-        for lim in (limits.thrust_min, limits.thrust_max):
-            ax[3].axhline(lim, color="k", lw=0.8, ls=":")
-        ax[4].plot(t, ref.u[:, 2] * deg, label="delta1 (right)")
-        ax[4].plot(t, ref.u[:, 3] * deg, "--", label="delta2 (left)")
-        for lim in (-limits.elevon, limits.elevon):
-            ax[4].axhline(lim * deg, color="k", lw=0.8, ls=":")
-        ax[0].set_title(f"{ref.mission}  (T = {ref.T:.2f} s, "
-                        f"{ref.thrust_integral:.1f} N s)", fontsize=10)
-        ax[4].set_xlabel("t [s]")
-        if j == 0:
-            for a, lab in zip(ax, ("position [m]", "attitude [deg]", "body rates [deg/s]",
-                                   "thrust [N]", "elevons [deg]")):
-                a.set_ylabel(lab)
-        for a in ax:
-            a.grid(True, lw=0.3)
-        if j == ncol - 1:
-            for a in ax:
-                a.legend(fontsize=7, loc="best")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    return path
-
-
 def run(args: argparse.Namespace) -> int:
     """Execute the subcommand."""
     from daimyo_mdao.components.design import load_design
@@ -238,6 +174,8 @@ def run(args: argparse.Namespace) -> int:
             write_csv(r, out_dir / f"{r.mission}.csv")
         progress(f"trajectory: wrote {len(refs)} CSV file(s) to {out_dir}")
     if plot_path is not None:
+        from daimyo_mdao.problems.figures import plot_references
+
         written = plot_references(refs, plot_path, problem.limits)
         progress(f"trajectory: wrote {written}")
     record = {"missions": {r.mission: mission_record(r) for r in refs},

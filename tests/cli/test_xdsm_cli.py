@@ -74,7 +74,7 @@ def test_n2_writes_html_of_the_built_problem(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("OPENMDAO_WORKDIR", str(tmp_path))
     fake = types.ModuleType(PROBLEM_MODULE)
 
-    def build_problem():
+    def build_problem(**_kwargs):
         prob = om.Problem(reports=False)
         for name in outer_subsystem_names():
             prob.model.add_subsystem(name, om.ExecComp("y = 2.0 * x"))

@@ -341,7 +341,7 @@ def test_failed_run_reports_failure_and_writes_nothing_to_stdout(capfd):
 
 
 def test_inner_tuner_in_a_nested_subproblem(capfd):
-    nesting = pytest.importorskip("daimyo_mdao.nesting")
+    from daimyo_mdao import nesting
 
     def inner_factory():
         inner = om.Problem()

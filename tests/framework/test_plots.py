@@ -15,13 +15,13 @@ MISSIONS = ("cruise", "turn", "takeoff", "landing")
 def captured(monkeypatch):
     """Keep every figure the plot functions save, to inspect what was drawn."""
     figs = []
-    original = plots._save
+    original = plots.save_figure
 
     def save(fig, path):
         figs.append(fig)
         return original(fig, path)
 
-    monkeypatch.setattr(plots, "_save", save)
+    monkeypatch.setattr(plots, "save_figure", save)
     return figs
 
 

@@ -161,12 +161,7 @@ def test_containers_and_setup_time_subsystems(tmp_path, monkeypatch):
 
 
 def test_assembled_problem_matches_the_diagram():
-    """The real outer model (once ``problems/daimyo_tailsitter.py`` exists)."""
-    try:
-        mod = importlib.import_module("daimyo_mdao.problems.daimyo_tailsitter")
-    except ModuleNotFoundError as exc:
-        if exc.name != "daimyo_mdao.problems.daimyo_tailsitter":
-            raise
-        pytest.skip("problems/daimyo_tailsitter.py not written yet")
+    """The real outer model holds the diagram's blocks."""
+    mod = importlib.import_module("daimyo_mdao.problems.daimyo_tailsitter")
     res = check_model_matches(ARCH, mod.build_problem())
     assert res.ok, str(res)

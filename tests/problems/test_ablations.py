@@ -23,7 +23,7 @@ from daimyo_mdao.components.flight.disturbances import Disturbances
 from daimyo_mdao.components.geometry.mass import geometry_and_mass
 from daimyo_mdao.drivers import DaimyoBODriver
 from daimyo_mdao.errors import BadInputError
-from daimyo_mdao.problems import ablation_no_emulator, ablation_static, emulator_check
+from daimyo_mdao.problems import ablation_no_emulator, ablation_static, emulator_check, evaluation
 from daimyo_mdao.problems.budget import Budget
 
 REPO = Path(__file__).resolve().parents[2]
@@ -98,7 +98,7 @@ def test_emulator_check_reports_a_failed_aero_stage(monkeypatch):
     def broken(*args, **kwargs):
         raise om.AnalysisError("aero: AVL failed for this design: test")
 
-    monkeypatch.setattr("daimyo_mdao.components.aero.analysis.aero_analysis", broken)
+    monkeypatch.setattr("daimyo_mdao.components.aero.comp.analyse_wing", broken)
     res = emulator_check.emulator_check(preset_design("baseline"), Budget.tiny())
     assert res["stage"] == "aero" and "AVL failed" in res["error"] and not res["flies"]
     _check_record(res)
@@ -130,7 +130,7 @@ def test_reference_thrust_sums_the_ocp_thrust_integrals():
     for i, m in enumerate(missions):
         ivc = prob.model.add_subsystem(f"ocp_{m}", om.IndepVarComp())
         ivc.add_output("thrust_integral", val=10.0 * (i + 1), units="N*s")
-    ablation_no_emulator.add_reference_thrust(prob.model, missions)
+    evaluation.add_reference_thrust(prob.model, missions)
     prob.setup()
     prob.run_model()
     assert prob.get_val("reference_thrust", units="N*s")[0] == pytest.approx(100.0)

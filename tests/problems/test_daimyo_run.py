@@ -95,6 +95,36 @@ def test_tiny_run_writes_the_contract_files(tiny_run):
                        and (e["mean"] < p["mean"] or e["variance"] < p["variance"]) for e in ok)
 
 
+def test_reality_gap_equals_a_fly_at_the_run_settings(tiny_run, tmp_path, capsys):
+    """The gap in summary.json is measured on the optimised model: ``daimyo fly`` of the
+    same design and gains at the run's budget and seed flies the same flights."""
+    from daimyo_mdao.cli import main
+
+    summary = json.loads((tiny_run / "summary.json").read_text())
+    gap = summary["reality_gap"]
+    labelled = [("baseline", summary["baseline"])] + [
+        (f"pareto{k + 1}", p) for k, p in enumerate(summary["pareto"])]
+    checked = 0
+    for label, entry in labelled:
+        if label not in gap or not gap[label].get("success"):
+            continue
+        (tmp_path / "d.json").write_text(json.dumps(entry["variables"]))
+        (tmp_path / "g.json").write_text(json.dumps(entry["gains"]))
+        capsys.readouterr()
+        assert main(["fly", "--design", str(tmp_path / "d.json"), "--gains",
+                     str(tmp_path / "g.json"), "--budget", "tiny", "--seed", "0",
+                     "--json"]) == 0
+        flown = json.loads(capsys.readouterr().out)
+        for m in ("cruise", "turn", "takeoff", "landing"):
+            assert flown["missions"][m]["thrust_integral_mean"] == pytest.approx(
+                gap[label][m]["thrust_integral_mean"], rel=1e-12), (label, m)
+        # and the objective the optimiser recorded for this design is the fly's
+        assert flown["mean"] == pytest.approx(entry["mean"], rel=1e-9), label
+        assert flown["variance"] == pytest.approx(entry["variance"], rel=1e-9, abs=1e-12)
+        checked += 1
+    assert checked >= 1, "no design of the tiny run flew: nothing to compare"
+
+
 def test_tiny_run_refuses_a_second_run_and_report_rewrites_plots(tiny_run):
     before = sorted(p.name for p in tiny_run.iterdir())
     with pytest.raises(BadInputError, match="holds another run"):

@@ -15,6 +15,7 @@ import sys
 import zlib
 from pathlib import Path
 
+import openmdao.api as om
 import pytest
 
 from daimyo_mdao.cli import main
@@ -178,3 +179,74 @@ def test_big_drone_bounds_reach_the_driver():
     adder = scaled["adder"] or 0.0
     assert lo / scaler - adder == pytest.approx(0.65)
     assert hi / scaler - adder == pytest.approx(0.80)
+
+
+CRUISE200 = """
+[missions.cruise200]
+description = "200 m level flight at 100 m altitude"
+path = "hermite"
+p_in = [0.0, 0.0, 100.0]
+v_in = [20.0, 0.0, 0.0]
+p_out = [200.0, 0.0, 100.0]
+v_out = [20.0, 0.0, 0.0]
+
+[missions.cruise200.free.V]
+lower = 10.0
+upper = 45.0
+initial = 20.0
+units = "m/s"
+
+[missions.cruise200.free.T]
+lower = 2.0
+upper = 40.0
+initial = 10.0
+"""
+
+
+def test_run_of_an_edited_problem_file(tmp_path):
+    """The issue's user path: write the paper's file, widen y_tip, add a mission, run."""
+    path = tmp_path / "p.toml"
+    assert main(["problem", "--write", str(path)]) == 0
+    text = path.read_text()
+    block = re.search(r"\[design_variables\.y_tip\]\n(?:.*\n)*?upper = [0-9.]+\n", text)
+    assert block, "no [design_variables.y_tip] table with an upper bound"
+    text = text.replace(block.group(0), re.sub(r"upper = [0-9.]+", "upper = 0.7",
+                                               block.group(0)))
+    path.write_text(text + CRUISE200)
+    spec = load_problem(path)
+    assert spec.variable_map["y_tip"].upper == 0.7
+    assert spec.mission_names == ("cruise", "turn", "takeoff", "landing", "cruise200")
+    out = tmp_path / "out"
+    assert main(["run", "--problem", str(path), "--budget", "tiny", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["missions"] == list(spec.mission_names)
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["problem_file"]["design_variables"]["y_tip"]["upper"] == 0.7
+    tex = (out / "xdsm.tex").read_text()
+    assert "cruise200" in tex.replace(r"\_", "_")
+    gap = summary["reality_gap"]
+    if summary["baseline"]["success"]:
+        assert "cruise200" in gap["baseline"]
+        assert gap["baseline"]["cruise200"]["thrust_integral_reference"] > 0
+
+
+@pytest.mark.parametrize("script", ["tailsitter_fifth_mission.py", "big_drone.py"])
+def test_examples_run_on_the_tiny_budget(script, tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--budget", "tiny",
+                           "--out", str(out)], capture_output=True, text=True, cwd=tmp_path,
+                          timeout=1200)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = json.loads((out / "summary.json").read_text())
+    budget = Budget.tiny()
+    assert summary["n_evaluations"] == budget.n_initial + budget.max_iterations
+    spec = (tailsitter_fifth_mission if script.startswith("tailsitter") else big_drone).problem()
+    assert summary["missions"] == list(spec.mission_names)
+    assert summary["problem"] == spec.name
+    # every evaluated design lies in the example's own bounds
+    cr = om.CaseReader(str(out / "cases.sql"))
+    var = spec.variable_map
+    for case in cr.get_cases("driver"):
+        for n in ("y_tip", "c_tip"):
+            v = float(case.get_val(n, units="m")[0])
+            assert var[n].lower - 1e-9 <= v <= var[n].upper + 1e-9, (n, v)
