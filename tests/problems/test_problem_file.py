@@ -203,6 +203,26 @@ initial = 10.0
 """
 
 
+#: The smallest budget a run accepts: 2 Sobol designs and the baseline, no BO iteration,
+#: two tuning candidates of one sample each (a smoke test of the wiring, in seconds).
+SMOKE_BUDGET = """name = "smoke"
+n_initial = 2
+max_iterations = 0
+n_samples = 2
+tuning_initial = 2
+tuning_iterations = 0
+tuning_samples = 1
+aero_doe = 40
+trajectory_nodes = 31
+"""
+
+
+def _smoke_budget(folder: Path) -> Path:
+    path = folder / "smoke.toml"
+    path.write_text(SMOKE_BUDGET)
+    return path
+
+
 def test_run_of_an_edited_problem_file(tmp_path):
     """The issue's user path: write the paper's file, widen y_tip, add a mission, run."""
     path = tmp_path / "p.toml"
@@ -217,13 +237,16 @@ def test_run_of_an_edited_problem_file(tmp_path):
     assert spec.variable_map["y_tip"].upper == 0.7
     assert spec.mission_names == ("cruise", "turn", "takeoff", "landing", "cruise200")
     out = tmp_path / "out"
-    assert main(["run", "--problem", str(path), "--budget", "tiny", "--out", str(out)]) == 0
+    assert main(["run", "--problem", str(path), "--budget", str(_smoke_budget(tmp_path)),
+                 "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["missions"] == list(spec.mission_names)
     meta = json.loads((out / "run.json").read_text())
     assert meta["problem_file"]["design_variables"]["y_tip"]["upper"] == 0.7
-    tex = (out / "xdsm.tex").read_text()
-    assert "cruise200" in tex.replace(r"\_", "_")
+    assert (out / "xdsm.tex").is_file()
+    tikz = (out / "xdsm.tikz").read_text()
+    assert "ocp_cruise200" in tikz.replace(r"\_", "_") and "bc_cruise200" in tikz.replace(
+        r"\_", "_")
     gap = summary["reality_gap"]
     if summary["baseline"]["success"]:
         assert "cruise200" in gap["baseline"]
@@ -231,14 +254,15 @@ def test_run_of_an_edited_problem_file(tmp_path):
 
 
 @pytest.mark.parametrize("script", ["tailsitter_fifth_mission.py", "big_drone.py"])
-def test_examples_run_on_the_tiny_budget(script, tmp_path):
+def test_examples_run_on_a_smoke_budget(script, tmp_path):
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--budget", "tiny",
+    budget_file = _smoke_budget(tmp_path)
+    proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--budget", str(budget_file),
                            "--out", str(out)], capture_output=True, text=True, cwd=tmp_path,
                           timeout=1200)
     assert proc.returncode == 0, proc.stderr[-3000:]
     summary = json.loads((out / "summary.json").read_text())
-    budget = Budget.tiny()
+    budget = Budget.named(budget_file)
     assert summary["n_evaluations"] == budget.n_initial + budget.max_iterations
     spec = (tailsitter_fifth_mission if script.startswith("tailsitter") else big_drone).problem()
     assert summary["missions"] == list(spec.mission_names)
