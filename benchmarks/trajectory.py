@@ -6,7 +6,9 @@ One run, side by side, with the paper's baseline coefficients:
   wall time over repeats (goal: at most 0.3 s per mission);
 * the same OCP (same boundary conditions, initial guess and driver) with
   (a) the analytic partials (basis matrices and CasADi), (b) every component's
-  partials by forward differences, (c) forward-difference total derivatives;
+  partials by forward differences (swapped in here by :func:`use_fd_partials`;
+  the library has no such mode), (c) forward-difference total derivatives
+  (``build_ocp_problem(derivatives="fd")``);
 * Dymos (Radau collocation) of the same low-fidelity dynamics (states ``xi``,
   controls ``u``) and the same cost ``w1 |p''''|^2 + w2 |psi''|^2 + w3 (T1 + T2)``
   (snap and yaw acceleration from the exact chain rule through the dynamics and
@@ -49,11 +51,49 @@ from daimyo_mdao.components.trajectory.missions import (  # noqa: E402
 from daimyo_mdao.components.trajectory.ocp_comps import W_SNAP, W_THRUST, W_YAW  # noqa: E402
 from daimyo_mdao.components.trajectory.solve import reference_from_coefficients, solve_mission_full  # noqa: E402
 
+#: Forward-difference step of the finite-difference partials baseline.
+FD_STEP = 1e-7
+
+
+def use_fd_partials(prob: om.Problem, step: float = FD_STEP) -> int:
+    """Replace every component's analytic partials by forward differences (the baseline).
+
+    Call after ``prob.setup()`` and before the first run: OpenMDAO declares the
+    partials in ``final_setup``, so each explicit component of the model (the
+    independent variables aside) gets, on the instance, a ``setup_partials`` that
+    declares all its partials ``method="fd"`` and a ``compute_partials`` that does
+    nothing. Returns the number of components changed.
+    """
+    def fd_setup_partials(comp):
+        comp.declare_partials("*", "*", method="fd", step=step)
+
+    def no_compute_partials(comp, inputs, partials):
+        pass
+
+    n = 0
+    for comp in prob.model.system_iter(recurse=True, typ=om.ExplicitComponent):
+        if isinstance(comp, om.IndepVarComp):
+            continue
+        comp.setup_partials = fd_setup_partials.__get__(comp)
+        comp.compute_partials = no_compute_partials.__get__(comp)
+        n += 1
+    if n == 0:
+        raise RuntimeError("use_fd_partials: no component to change (call it after setup)")
+    return n
+
 
 def ocp_runs(c, bcs, derivatives, repeats, missions):
-    """Time the OCP alone per mission; return {mission: (median_s, objective, thrust, it)}."""
-    prob = build_ocp_problem(OCP_NUM_NODES, derivatives=derivatives)
+    """Time the OCP alone per mission; return {mission: (median_s, objective, thrust, it)}.
+
+    ``derivatives``: ``"analytic"`` or ``"fd"`` (as :func:`build_ocp_problem`), or
+    ``"fd-partials"`` (the analytic model with :func:`use_fd_partials`).
+    """
+    fd_partials = derivatives == "fd-partials"
+    prob = build_ocp_problem(OCP_NUM_NODES,
+                             derivatives="analytic" if fd_partials else derivatives)
     prob.setup()
+    if fd_partials:
+        use_fd_partials(prob)
     out = {}
     for m in missions:
         bc = bcs[m]

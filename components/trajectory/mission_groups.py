@@ -77,9 +77,9 @@ def build_ocp_problem(
     optimizer : str, optional
         Passed to :func:`~daimyo_mdao.components.trajectory.boundary_conditions.default_driver`.
     derivatives : str
-        ``"analytic"`` (default); ``"fd-partials"``: every component's analytic partials
-        replaced by forward differences; ``"fd"``: forward-difference total derivatives
-        of the whole model (the last two are benchmark baselines only).
+        ``"analytic"`` (default): the components' analytic partials; ``"fd"``:
+        forward-difference total derivatives of the whole model (OpenMDAO's
+        ``approx_totals``, step ``1e-7``).
     maxiter, tol : int, float
         Driver settings. With the default scaling the objective is about
         ``thrust_integral / 100``, so ``tol = 1e-5`` stops at a relative change of about
@@ -110,14 +110,12 @@ def build_ocp_problem(
     ivc.add_output("xi_in", val=np.zeros(12), desc="Required initial state (SI)")
     ivc.add_output("xi_out", val=np.zeros(12), desc="Required final state (SI)")
     model.add_subsystem("ivc", ivc, promotes=["*"])
-    if derivatives not in ("analytic", "fd", "fd-partials"):
-        raise ValueError(f"derivatives must be analytic, fd or fd-partials, got {derivatives!r}")
-    fd = derivatives == "fd-partials"
-    model.add_subsystem("ends", SplineCoefficientsComp(fd_partials=fd), promotes=["*"])
-    model.add_subsystem("traj", FlatTrajectoryGroup(num_nodes=n, fd_partials=fd),
-                        promotes=["*"])
-    model.add_subsystem("cost", OCPCostComp(num_nodes=n, fd_partials=fd), promotes=["*"])
-    model.add_subsystem("bnd", BoundaryDefectComp(num_nodes=n, fd_partials=fd), promotes=["*"])
+    if derivatives not in ("analytic", "fd"):
+        raise ValueError(f"derivatives must be analytic or fd, got {derivatives!r}")
+    model.add_subsystem("ends", SplineCoefficientsComp(), promotes=["*"])
+    model.add_subsystem("traj", FlatTrajectoryGroup(num_nodes=n), promotes=["*"])
+    model.add_subsystem("cost", OCPCostComp(num_nodes=n), promotes=["*"])
+    model.add_subsystem("bnd", BoundaryDefectComp(num_nodes=n), promotes=["*"])
     model.add_design_var("coeffs_free", ref=np.tile(coeff_ref, (N_BASIS - 4, 1)))
     model.add_objective("objective", ref=objective_ref)
     lower, upper, ref = input_bounds(n, limits)
@@ -125,7 +123,7 @@ def build_ocp_problem(
     model.add_constraint("defect_in", equals=0.0, ref=defect_ref)
     model.add_constraint("defect_out", equals=0.0, ref=defect_ref)
     if derivatives == "fd":
-        # benchmark baseline: finite-difference totals instead of the analytic partials
+        # finite-difference totals instead of the analytic partials
         model.approx_totals(method="fd", step=1e-7)
     prob.driver = default_driver(maxiter=maxiter, tol=tol, optimizer=optimizer)
     return prob

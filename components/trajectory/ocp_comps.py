@@ -51,23 +51,6 @@ W_YAW: float = 1e-6
 W_THRUST: float = 1e-5
 
 
-class _OCPComponent(om.ExplicitComponent):
-    """Explicit component with an ``fd_partials`` switch (benchmark baseline only)."""
-
-    def initialize(self):
-        """Declare the common option."""
-        self.options.declare("fd_partials", default=False, types=bool,
-                             desc="Finite-difference partials instead of the analytic ones "
-                                  "(only for the speed benchmark)")
-
-    def _declare_fd(self) -> bool:
-        if self.options["fd_partials"]:
-            # benchmark baseline: the analytic partials replaced by forward differences
-            self.declare_partials("*", "*", method="fd", step=1e-7)
-            return True
-        return False
-
-
 def _block_rows_cols(n: int, wo: int, wi: int) -> tuple[np.ndarray, np.ndarray]:
     """Sparsity of a node-wise dense block (output width wo, input width wi)."""
     node = np.repeat(np.arange(n), wo * wi)
@@ -87,7 +70,7 @@ def _flat_index(n_nodes: int, d: int, node: np.ndarray | int, k: np.ndarray | in
     return (d * n_nodes + np.asarray(node)) * 4 + np.asarray(k)
 
 
-class FlatBSplineComp(_OCPComponent):
+class FlatBSplineComp(om.ExplicitComponent):
     """B-spline coefficients to the flat output and its time derivatives on a grid.
 
     Output ``flat_derivs`` has shape (5, N, 4): ``flat_derivs[d, n, k]`` is the
@@ -98,7 +81,6 @@ class FlatBSplineComp(_OCPComponent):
 
     def initialize(self):
         """Declare options."""
-        super().initialize()
         self.options.declare("num_nodes", types=int, desc="Grid nodes (uniform in [0, T])")
 
     def setup(self):
@@ -113,8 +95,6 @@ class FlatBSplineComp(_OCPComponent):
 
     def setup_partials(self):
         """Sparse partials: the basis matrices (scaled by T) and the T derivative."""
-        if self._declare_fd():
-            return
         n = self.options["num_nodes"]
         dd, nn, ii, kk = np.meshgrid(np.arange(5), np.arange(n), np.arange(N_BASIS),
                                      np.arange(4), indexing="ij")
@@ -136,8 +116,6 @@ class FlatBSplineComp(_OCPComponent):
 
     def compute_partials(self, inputs, partials):
         """Basis matrices over ``T^d`` and ``d/dT = -d / T * value``."""
-        if self.options["fd_partials"]:
-            return
         T = float(inputs["T"][0])
         partials["flat_derivs", "coeffs"] = self._bval / T**self._dpow
         partials["flat_derivs", "T"] = -self._order / T * self._derivs(inputs).ravel()
@@ -158,7 +136,7 @@ def _z_from_derivs(derivs: np.ndarray) -> np.ndarray:
     return np.stack([derivs[d, :, k] for d, k in _Z_SOURCE], axis=1)
 
 
-class FlatnessComp(_OCPComponent):
+class FlatnessComp(om.ExplicitComponent):
     """Flat maps on a grid: attitude, body rates, their derivative and the inputs.
 
     The roll is the continuous branch along the grid (wings level at the first
@@ -168,7 +146,6 @@ class FlatnessComp(_OCPComponent):
 
     def initialize(self):
         """Declare options."""
-        super().initialize()
         self.options.declare("num_nodes", types=int, desc="Grid nodes")
 
     def setup(self):
@@ -188,8 +165,6 @@ class FlatnessComp(_OCPComponent):
 
     def setup_partials(self):
         """Node-wise blocks: each output row depends on the 15 z entries of its node."""
-        if self._declare_fd():
-            return
         n = self.options["num_nodes"]
         for o, so in _FLAT_OUT.items():
             wo = len(so)
@@ -223,20 +198,17 @@ class FlatnessComp(_OCPComponent):
 
     def compute_partials(self, inputs, partials):
         """Exact CasADi Jacobians."""
-        if self.options["fd_partials"]:
-            return
         _, _, (out, jac, jac_c) = self._evaluate(inputs, with_jac=True)
         for o, so in _FLAT_OUT.items():
             partials[o, "flat_derivs"] = jac[:, so, :].ravel()
             partials[o, "c"] = jac_c[:, so, :].reshape(-1, jac_c.shape[2])
 
 
-class OCPCostComp(_OCPComponent):
+class OCPCostComp(om.ExplicitComponent):
     """Objective of Eq. (l_OCP) and the thrust integral (trapezoidal rule)."""
 
     def initialize(self):
         """Declare options."""
-        super().initialize()
         self.options.declare("num_nodes", types=int, desc="Grid nodes")
         self.options.declare("weights", default=(W_SNAP, W_YAW, W_THRUST), types=tuple,
                              desc="(w1, w2, w3) of snap, yaw acceleration and thrust")
@@ -254,8 +226,6 @@ class OCPCostComp(_OCPComponent):
 
     def setup_partials(self):
         """Snap of x, y, z and yaw acceleration; thrust only through T1 and T2."""
-        if self._declare_fd():
-            return
         n = self.options["num_nodes"]
         nodes = np.arange(n)
         self._snap_cols = np.concatenate([_flat_index(n, 4, nodes, k) for k in range(3)])
@@ -286,8 +256,6 @@ class OCPCostComp(_OCPComponent):
 
     def compute_partials(self, inputs, partials):
         """Analytic partials."""
-        if self.options["fd_partials"]:
-            return
         w1, w2, w3 = self.options["weights"]
         T = float(inputs["T"][0])
         snap, psidd, thrust, rate = self._terms(inputs)
@@ -324,7 +292,7 @@ def attitude_targets(xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(out).ravel(), np.asarray(jac)
 
 
-class SplineCoefficientsComp(_OCPComponent):
+class SplineCoefficientsComp(om.ExplicitComponent):
     """Full B-spline coefficients from the free (interior) ones and the boundary states.
 
     A clamped spline's value and first derivative at each end involve only its
@@ -355,8 +323,6 @@ class SplineCoefficientsComp(_OCPComponent):
 
     def setup_partials(self):
         """Identity for the interior, analytic for the ends."""
-        if self._declare_fd():
-            return
         rows = (np.arange(2, N_BASIS - 2)[:, None] * 4 + np.arange(4)).ravel()
         self.declare_partials("coeffs", "coeffs_free", rows=rows, cols=np.arange(rows.size),
                               val=1.0)
@@ -388,8 +354,6 @@ class SplineCoefficientsComp(_OCPComponent):
 
     def compute_partials(self, inputs, partials):
         """Analytic partials of the end coefficients."""
-        if self.options["fd_partials"]:
-            return
         T = float(inputs["T"][0])
         d_t = np.zeros((N_BASIS, 4))
         for name, sl, inv in (("xi_in", slice(0, 2), self._inv_in),
@@ -402,7 +366,7 @@ class SplineCoefficientsComp(_OCPComponent):
         partials["coeffs", "T"] = d_t.reshape(-1, 1)
 
 
-class BoundaryDefectComp(_OCPComponent):
+class BoundaryDefectComp(om.ExplicitComponent):
     """Attitude boundary defects: ``(phi, theta, phi_dot, theta_dot)`` at both ends.
 
     Positions, velocities, yaw and yaw rate of the boundary states are met exactly
@@ -413,7 +377,6 @@ class BoundaryDefectComp(_OCPComponent):
 
     def initialize(self):
         """Declare options."""
-        super().initialize()
         self.options.declare("num_nodes", types=int, desc="Grid nodes")
 
     def setup(self):
@@ -430,8 +393,6 @@ class BoundaryDefectComp(_OCPComponent):
 
     def setup_partials(self):
         """Constant selections and the targets' Jacobian."""
-        if self._declare_fd():
-            return
         n = self.options["num_nodes"]
         for out, node, tgt in (("defect_in", 0, "xi_in"), ("defect_out", n - 1, "xi_out")):
             self.declare_partials(out, "q", rows=[0, 1], cols=3 * node + np.array([1, 2]),
@@ -451,8 +412,6 @@ class BoundaryDefectComp(_OCPComponent):
 
     def compute_partials(self, inputs, partials):
         """Minus the targets' Jacobian."""
-        if self.options["fd_partials"]:
-            return
         for out, tgt in (("defect_in", "xi_in"), ("defect_out", "xi_out")):
             partials[out, tgt] = -attitude_targets(inputs[tgt])[1][:4]
 
@@ -509,13 +468,9 @@ class FlatTrajectoryGroup(om.Group):
     def initialize(self):
         """Declare options."""
         self.options.declare("num_nodes", types=int, desc="Grid nodes")
-        self.options.declare("fd_partials", default=False, types=bool,
-                             desc="Finite-difference partials (benchmark baseline only)")
 
     def setup(self):
         """Add the spline and flatness components."""
         n = self.options["num_nodes"]
-        fd = self.options["fd_partials"]
-        self.add_subsystem("spline", FlatBSplineComp(num_nodes=n, fd_partials=fd),
-                           promotes=["*"])
-        self.add_subsystem("flat", FlatnessComp(num_nodes=n, fd_partials=fd), promotes=["*"])
+        self.add_subsystem("spline", FlatBSplineComp(num_nodes=n), promotes=["*"])
+        self.add_subsystem("flat", FlatnessComp(num_nodes=n), promotes=["*"])
