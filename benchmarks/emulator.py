@@ -9,8 +9,10 @@ across each period? Goals of the issue: >= 2e5 flight-steps/s and >= 100x the
 ``solve_ivp`` loop.
 
 Both run the same closed loop (the same controller, the same disturbance
-samples, the same aerodynamic model; the baseline is the emulator's own
-``integrator="scipy"`` reference path with ``rtol = 1e-6``). The references are
+samples, the same aerodynamic model; the baseline is the test suite's
+``SolveIVPEmulator``, ``tests/components/emulator_baselines.py``: the emulator
+with ``integrate_period`` overridden by a per-flight ``solve_ivp`` with
+``rtol = 1e-6``). The references are
 the baseline design's four optimised missions with the paper's low-fidelity
 coefficients (``flat_ocp``), so the low-fidelity runs need no AVL; ``--hf``
 adds the AVL surrogates of the baseline (a few seconds of AVL first).
@@ -26,7 +28,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
+from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -42,6 +46,10 @@ from daimyo_mdao.components.flight.plant import LFAeroModel  # noqa: E402
 from daimyo_mdao.components.trajectory.lf_model import LFCoefficients  # noqa: E402
 from daimyo_mdao.components.trajectory.missions import MISSION_NAMES as MISSIONS  # noqa: E402
 from daimyo_mdao.components.trajectory.solve import solve_mission  # noqa: E402
+
+# the solve_ivp baseline is the test suite's reference integrator (not library code)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "components"))
+from emulator_baselines import SolveIVPEmulator  # noqa: E402
 
 GAINS = np.array([2000.0, 40.0, 2000.0, 0.2, 1.0, 0.1])
 
@@ -66,8 +74,7 @@ def measure(label, aero, airframe, coeffs, refs, n_samples, n_gains, n_baseline,
     # per-flight loops of the same model on a few flights (one per mission, sample 0)
     one = Emulator(aero, airframe, ctrl, Disturbances())
     loop_steps, loop_cpu = 0, 0.0
-    ivp = Emulator(aero, airframe, ctrl, Disturbances(),
-                   EmulatorSettings(integrator="scipy", rtol=1e-6))
+    ivp = SolveIVPEmulator(aero, airframe, ctrl, Disturbances(), rtol=1e-6)
     ivp_steps, ivp_cpu = 0, 0.0
     for m in range(min(n_baseline, len(refs))):
         r, c, _ = timed(lambda: one.fly([refs[m]], gains[0], 1, mission_ids=[m]))

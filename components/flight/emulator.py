@@ -210,28 +210,81 @@ class Emulator:
                             t=t_list, xi=xi_list, u=u_list, v_air=va_list)
 
     # ----------------------------------------------------------------------------------
-    def _solve_ivp_period(self, x: np.ndarray, u0: np.ndarray, du: np.ndarray, g0: np.ndarray,
-                          dg: np.ndarray, length: np.ndarray, P: _Plant) -> np.ndarray:
-        """Integrate one control period flight by flight with ``solve_ivp`` (reference path)."""
-        from scipy.integrate import solve_ivp
+    def state_derivative(self, x: np.ndarray, u: np.ndarray, gust: np.ndarray,
+                         plant: _Plant) -> np.ndarray:
+        """Time derivative of the internal state of some flights (the rigid body, Eq. rbd).
 
+        Parameters
+        ----------
+        x : ndarray, shape (13, n)
+            Internal state: position, unit quaternion (local to global), global
+            velocity, body rates.
+        u : ndarray, shape (4, n)
+            Applied inputs ``T1 T2 [N] delta1 delta2 [rad]``.
+        gust : ndarray, shape (3, n)
+            Turbulence velocity (global) [m/s].
+        plant : _Plant
+            The flights' parameters, as :meth:`integrate_period` receives them.
+
+        Returns
+        -------
+        ndarray, shape (13, n)
+        """
+        return _derivative(x, u, gust, self.aero, plant)
+
+    def integrate_period(self, x: np.ndarray, u0: np.ndarray, du: np.ndarray, g0: np.ndarray,
+                         dg: np.ndarray, fraction: np.ndarray, plant: _Plant) -> np.ndarray:
+        """Advance the flights over one control period: classical RK4 (overridable).
+
+        The emulator calls this once per control period with the flights still
+        flying; a subclass may override it to integrate the same right-hand side
+        (:meth:`state_derivative`) another way, e.g. an adaptive reference
+        integrator for accuracy checks. Over the period the applied input and the
+        turbulence ramp linearly: at ``t_k + s dt`` they are ``u0 + s du`` and
+        ``g0 + s dg``. This implementation takes ``settings.substeps`` Runge-Kutta 4
+        steps of the whole batch and renormalises the quaternion after each.
+
+        Parameters
+        ----------
+        x : ndarray, shape (13, n)
+            Internal state at ``t_k`` (see :meth:`state_derivative`); not modified.
+        u0, du : ndarray, shape (4, n)
+            Applied input at ``t_k`` and its change over a full period.
+        g0, dg : ndarray, shape (3, n)
+            Turbulence velocity at ``t_k`` and its change over a full period.
+        fraction : ndarray, shape (n,)
+            Part of the period flown: 1, except in a mission's last period, which
+            ends at its duration ``T``.
+        plant : _Plant
+            The flights' parameters (internal; ``plant.select(idx)`` picks flights
+            along the last axis); pass it on to :meth:`state_derivative`.
+
+        Returns
+        -------
+        ndarray, shape (13, n)
+            Internal state at ``t_k + fraction * dt``, with a unit quaternion.
+        """
         dt = self.settings.dt
-        out = np.empty_like(x)
-        rtol = self.settings.rtol
-        for j in range(x.shape[1]):
-            pj = P.select(slice(j, j + 1))
-            uj, duj, gj, dgj = u0[:, j:j + 1], du[:, j:j + 1], g0[:, j:j + 1], dg[:, j:j + 1]
-
-            def fun(t, y, pj=pj, uj=uj, duj=duj, gj=gj, dgj=dgj):
-                s = t / dt
-                return _derivative(y[:, None], uj + s * duj, gj + s * dgj, self.aero, pj)[:, 0]
-
-            sol = solve_ivp(fun, (0.0, float(length[j])), x[:, j], method="RK45", rtol=rtol,
-                            atol=rtol * 1e-3)
-            y = sol.y[:, -1]
-            y[3:7] /= np.linalg.norm(y[3:7])
-            out[:, j] = y
-        return out
+        sub = int(self.settings.substeps)
+        aero = self.aero
+        wk = fraction
+        xs = x.copy()
+        partial = bool(np.any(wk < 1.0))
+        h = wk * (dt / sub) if partial else dt / sub
+        for j in range(sub):
+            s0, sm, s1 = j / sub, (j + 0.5) / sub, (j + 1.0) / sub
+            if partial:
+                s0, sm, s1 = s0 * wk, sm * wk, s1 * wk
+            ua, um, ub = u0 + s0 * du, u0 + sm * du, u0 + s1 * du
+            ga, gm, gb = g0 + s0 * dg, g0 + sm * dg, g0 + s1 * dg
+            k1 = _derivative(xs, ua, ga, aero, plant)
+            k2 = _derivative(xs + (0.5 * h) * k1, um, gm, aero, plant)
+            k3 = _derivative(xs + (0.5 * h) * k2, um, gm, aero, plant)
+            k4 = _derivative(xs + h * k3, ub, gb, aero, plant)
+            xs += (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+            qn = np.sqrt(np.sum(xs[3:7] * xs[3:7], axis=0))
+            xs[3:7] /= qn
+        return xs
 
     # ----------------------------------------------------------------------------------
     def _run(self, grid: ReferenceGrid, ds: DisturbanceSamples, plant: _Plant,
@@ -241,9 +294,7 @@ class Emulator:
         n = mission.size
         k_max = int(steps.max())
         bounds = self.bounds
-        sub = int(self.settings.substeps)
         foh = self.settings.hold == "foh"
-        aero = self.aero
         ctrl = self.controller
 
         # initial state: reference plus initial error (rotation-vector perturbation)
@@ -374,31 +425,11 @@ class Emulator:
             thrust[:nk] += 0.5 * dt * wk * (tsum0 + tsum_end)
             urate[:nk] += wk * np.sum(du * du, axis=0) / dt
 
-            # ---- integrate the period with RK4 substeps (the last one ends at T) ----
+            # ---- integrate the period (the last one ends at T) ----
             P = plant if nk == n else plant.view(nk)
             g0 = ds.gust[k][:, pr]
             dg = ds.gust[k + 1][:, pr] - g0
-            if self.settings.integrator == "scipy":
-                x[:, :nk] = self._solve_ivp_period(x[:, :nk], u0, du, g0, dg, wk * dt, P)
-                u_prev[:, :nk] = u_new
-                continue
-            xs = x[:, :nk].copy()
-            partial = bool(np.any(wk < 1.0))
-            h = wk * (dt / sub) if partial else dt / sub
-            for j in range(sub):
-                s0, sm, s1 = j / sub, (j + 0.5) / sub, (j + 1.0) / sub
-                if partial:
-                    s0, sm, s1 = s0 * wk, sm * wk, s1 * wk
-                ua, um, ub = u0 + s0 * du, u0 + sm * du, u0 + s1 * du
-                ga, gm, gb = g0 + s0 * dg, g0 + sm * dg, g0 + s1 * dg
-                k1 = _derivative(xs, ua, ga, aero, P)
-                k2 = _derivative(xs + (0.5 * h) * k1, um, gm, aero, P)
-                k3 = _derivative(xs + (0.5 * h) * k2, um, gm, aero, P)
-                k4 = _derivative(xs + h * k3, ub, gb, aero, P)
-                xs += (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-                qn = np.sqrt(np.sum(xs[3:7] * xs[3:7], axis=0))
-                xs[3:7] /= qn
-            x[:, :nk] = xs
+            x[:, :nk] = self.integrate_period(x[:, :nk], u0, du, g0, dg, wk, P)
             u_prev[:, :nk] = u_new
 
         n_samp = steps + 1

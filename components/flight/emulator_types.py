@@ -169,14 +169,6 @@ class EmulatorSettings:
     hold : str
         ``"foh"``: one-sample delay and first-order hold (the paper's);
         ``"zoh"``: the command is applied at once and held (ideal, for studies).
-    integrator : str
-        ``"rk4"``: the vectorised fixed-step Runge-Kutta 4 (default);
-        ``"scipy"``: ``scipy.integrate.solve_ivp`` (adaptive RK45, ``rtol``)
-        flight by flight and period by period -- a reference for accuracy
-        checks and the baseline of ``benchmarks/emulator.py``, not for use.
-    rtol : float
-        Relative tolerance of the ``"scipy"`` integrator (absolute: ``rtol``
-        times 1e-3).
     limits : ActuatorLimits
         Saturation of the commands (the vehicle's input limits).
     """
@@ -184,8 +176,6 @@ class EmulatorSettings:
     control_rate: float = 100.0
     substeps: int = 1
     hold: str = "foh"
-    integrator: str = "rk4"
-    rtol: float = 1e-8
     limits: ActuatorLimits = PAPER_LIMITS
 
     def __post_init__(self):
@@ -196,8 +186,6 @@ class EmulatorSettings:
             raise BadInputError("EmulatorSettings.substeps must be a positive integer")
         if self.hold not in ("foh", "zoh"):
             raise BadInputError("EmulatorSettings.hold must be 'foh' or 'zoh'")
-        if self.integrator not in ("rk4", "scipy"):
-            raise BadInputError("EmulatorSettings.integrator must be 'rk4' or 'scipy'")
 
     @property
     def dt(self) -> float:
@@ -216,28 +204,55 @@ class Measurement(NamedTuple):
 
 
 class Controller(Protocol):
-    """Interface of a feedback law flown by the emulator (see ``controller.py``)."""
+    """Interface of a feedback law flown by the emulator (see ``controller.py``).
+
+    Any object with these two methods can be flown (no base class is needed):
+    :class:`~daimyo_mdao.components.flight.controller.CascadedController` is the
+    library's; the tests fly others (open loop, constant commands). All arrays
+    are component-first with the flight axis last, ``n`` flights at once.
+    """
 
     def reset(self, gains: np.ndarray, ref: ReferenceSample) -> dict[str, np.ndarray]:
-        """Return the controller state of ``n`` flights (arrays with the flight axis last)."""
+        """Return the controller state of ``n`` flights at ``t = 0``.
+
+        Parameters
+        ----------
+        gains : ndarray, shape (6, n)
+            Gains ``kq_p kq_d kq_i kp_p kp_d kp_i`` of each flight.
+        ref : ReferenceSample
+            The references at ``t = 0``.
+
+        Returns
+        -------
+        dict of str to ndarray
+            Arrays with the flight axis last (the emulator drops the rows of
+            finished flights). An optional ``"u_applied"`` entry ``(4, n)`` is the
+            input applied at ``t = 0`` (default: the reference's).
+        """
         ...
 
     def command(self, meas: Measurement, ref: ReferenceSample, ref_next: ReferenceSample,
                 gains: np.ndarray, state: dict[str, np.ndarray]) -> np.ndarray:
-        """Return the saturated command ``(4, n)``; update ``state`` in place."""
+        """Return the command ``(4, n)`` computed from the sample at ``t_k``.
+
+        Parameters
+        ----------
+        meas : Measurement
+            The measured (noisy) state at ``t_k``.
+        ref, ref_next : ReferenceSample
+            The references at ``t_k`` and ``t_{k+1}`` (where the command is reached).
+        gains : ndarray, shape (6, n)
+            Gains of each flight.
+        state : dict of str to ndarray
+            The controller state (as :meth:`reset` returned it), updated in place.
+
+        Returns
+        -------
+        ndarray, shape (4, n)
+            ``T1 T2 [N] delta1 delta2 [rad]``; the emulator saturates it to its
+            actuator limits (NaN becomes 0).
+        """
         ...
-
-
-class OpenLoopController:
-    """Plays back the reference inputs (no feedback); for tests and as a baseline."""
-
-    def reset(self, gains: np.ndarray, ref: ReferenceSample) -> dict[str, np.ndarray]:
-        """No state."""
-        return {}
-
-    def command(self, meas, ref, ref_next, gains, state) -> np.ndarray:
-        """Return the reference input at the next sample (reached there by the hold)."""
-        return ref_next.u.copy()
 
 
 @dataclass(frozen=True, eq=False)

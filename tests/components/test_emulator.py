@@ -23,7 +23,6 @@ from daimyo_mdao.components.flight.emulator_types import (
     Airframe,
     CrashBounds,
     EmulatorSettings,
-    OpenLoopController,
 )
 from daimyo_mdao.components.flight.plant import LFAeroModel
 from daimyo_mdao.components.trajectory.analytic import hermite_reference
@@ -36,6 +35,7 @@ from daimyo_mdao.components.trajectory.reference import ReferenceTrajectory
 from daimyo_mdao.errors import BadInputError
 
 sys.path.insert(0, str(Path(__file__).parent))
+from emulator_baselines import OpenLoopController, SolveIVPEmulator  # noqa: E402
 from emulator_refs import accelerating_turn, climbing_weave  # noqa: E402
 
 C = LFCoefficients.from_paper("baseline")
@@ -100,8 +100,8 @@ def trim_cruise(V=27.0, T=2.0, n=101):
     return ReferenceTrajectory("cruise", t, xi, u, zeros, zeros, float(T), float(thrust * T))
 
 
-def lf_emulator(disturbances=None, controller=None, **kw):
-    return Emulator(LFAeroModel(C), Airframe.from_lf(C), controller or CascadedController(C),
+def lf_emulator(disturbances=None, controller=None, emulator=Emulator, **kw):
+    return emulator(LFAeroModel(C), Airframe.from_lf(C), controller or CascadedController(C),
                     Disturbances.none() if disturbances is None else disturbances, **kw)
 
 
@@ -421,8 +421,9 @@ def test_hf_surrogates_plug_into_the_emulator():
 def test_rk4_agrees_with_an_adaptive_reference_integrator():
     ref = climbing_weave(C, T=1.0)
     out = {}
-    for integ in ("rk4", "scipy"):
-        em = lf_emulator(Disturbances(), settings=EmulatorSettings(integrator=integ, rtol=1e-9))
+    for integ, em in (("rk4", lf_emulator(Disturbances())),
+                      ("scipy", lf_emulator(Disturbances(), emulator=SolveIVPEmulator,
+                                            rtol=1e-9))):
         out[integ] = em.fly([ref], STIFF_GAINS, n_samples=1, seed=2, record=True)
     assert out["rk4"].thrust_integral[0, 0, 0] == pytest.approx(
         out["scipy"].thrust_integral[0, 0, 0], rel=1e-5)
