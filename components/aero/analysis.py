@@ -5,7 +5,9 @@ The XDSM's VLM block. Per design it
 1. puts the wing into AVL (:mod:`daimyo_mdao.components.aero.wing`: one
    symmetric surface, MH45 camber, elevons on the outer panel, profile drag
    through AVL's section CDCL, moment reference at the cog) and runs it in a
-   persistent worker process with a timeout (:mod:`daimyo_mdao.workers`);
+   persistent worker process with a timeout (:mod:`daimyo_mdao.workers`; the
+   function run there is ``AeroOptions.avl_entry_point``, by default
+   :func:`~daimyo_mdao.components.aero.avl_worker.analyse_avl`);
 2. trims it (symmetric elevon for ``Cm = 0`` about the cog) over a grid of lift
    coefficients, fits the trimmed polar ``C_D = C_D0 + k C_L^2`` (the paper's
    polynomial fit) and finds the trimmed operating point of maximum
@@ -71,7 +73,7 @@ import numpy as np
 import openmdao.api as om
 
 from daimyo_mdao.components.aero.airfoil import Airfoil, load_airfoil
-from daimyo_mdao.components.aero.avl_worker import AVLRequest, analyse_avl
+from daimyo_mdao.components.aero.avl_worker import AVLRequest
 from daimyo_mdao.components.aero.errors import AVLEnvironmentError, AVLError
 from daimyo_mdao.components.aero.frames import (
     STATE_NAMES,
@@ -203,8 +205,9 @@ def call_avl(worker: PersistentWorker, func, *args, timeout: float | None = None
     ----------
     worker : PersistentWorker
         The AVL worker (restarted by itself after a hang or crash).
-    func : callable
-        Module-level entry point of :mod:`~daimyo_mdao.components.aero.avl_worker`.
+    func : callable or str
+        Module-level entry point (of :mod:`~daimyo_mdao.components.aero.avl_worker`,
+        or another importable module), or its ``"package.module:function"`` path.
     *args
         Its arguments.
     timeout : float, optional
@@ -246,7 +249,6 @@ def analyse_wing(
     options: AeroOptions = AeroOptions(),
     lever_arms: tuple[float, float] | None = None,
     worker: PersistentWorker | None = None,
-    call_index: int = 1,
 ) -> AeroResult:
     """Run the aero block on a wing (the geometry block's output).
 
@@ -260,9 +262,6 @@ def analyse_wing(
         ``(ldelta_x, ldelta_y)`` for the paper's approximations in ``details``.
     worker : PersistentWorker, optional
         AVL worker (default: :func:`default_worker` for ``options.timeout``).
-    call_index : int
-        Number of this call for ``options.fault_injection`` (test-only hook;
-        :class:`AVLAeroComp` counts its designs).
 
     Returns
     -------
@@ -287,12 +286,11 @@ def analyse_wing(
     req = AVLRequest(geometry=wing, paneling=options.paneling, airfoil=airfoil,
                      drag=options.drag, cl_grid=tuple(float(c) for c in options.cl_grid),
                      states=states, validation_states=vstates,
-                     fault=options.fault_for_call(call_index),
                      align_thrust=options.align_thrust,
                      max_trim=options.max_trim_deflection)
     worker = worker or default_worker(options.timeout)
     t1 = time.perf_counter()
-    avl = call_avl(worker, analyse_avl, req, timeout=options.timeout)
+    avl = call_avl(worker, options.avl_entry_point, req, timeout=options.timeout)
     t2 = time.perf_counter()
     inc = avl["incidence"]
     doe = {"states": states, "features": states_to_features(states),

@@ -3,12 +3,17 @@
 These functions run *inside* the AVL worker process (:mod:`daimyo_mdao.workers`),
 one solver per process; :mod:`~daimyo_mdao.components.aero.analysis` calls them from
 the parent.
+
+:func:`analyse_avl` is the default of ``AeroOptions.avl_entry_point``
+(:data:`~daimyo_mdao.components.aero.options.DEFAULT_AVL_ENTRY_POINT`): the worker
+imports the function that option names and calls it with each design's
+:class:`AVLRequest`. A replacement (say, a wrapper that logs or caches and then calls
+:func:`analyse_avl`) takes the request and returns what :func:`analyse_avl` returns.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass
 from typing import Sequence
@@ -57,9 +62,6 @@ class AVLRequest:
         DoE states to evaluate (surrogate input space), may be empty.
     validation_states : ndarray, shape (m, 7)
         Extra states for validation, may be empty.
-    fault : str or None
-        Test-only: a fault of :data:`FAULT_KINDS` to simulate inside AVL for
-        this request (see :func:`inject_fault`); None in normal use.
     align_thrust : bool
         Mount the wing at the incidence that aligns the thrust axis with the
         phi-theory zero-lift direction (see :func:`analyse_avl`); the states
@@ -78,46 +80,8 @@ class AVLRequest:
     cl_grid: tuple[float, ...]
     states: np.ndarray
     validation_states: np.ndarray
-    fault: str | None = None
     align_thrust: bool = True
     max_trim: float = math.radians(15.0)
-
-
-#: Faults :func:`inject_fault` can simulate inside the worker (test-only hook).
-FAULT_KINDS: tuple[str, ...] = ("hang", "crash", "exit", "segfault")
-
-
-def inject_fault(kind: str | None) -> None:
-    """Simulate a native-code failure inside the AVL worker (test-only hook).
-
-    Called by :func:`analyse_avl` after the geometry is in AVL, i.e. where a
-    Fortran hang or stop would happen. It never runs unless a request asks for
-    it (:attr:`AVLRequest.fault`, set from ``AeroOptions.fault_injection`` by
-    the parent); nothing reads the environment.
-
-    Parameters
-    ----------
-    kind : {"hang", "crash", "exit", "segfault"} or None
-        ``hang``: block forever (as AVL does on a degenerate panel);
-        ``crash``: ``os.abort()`` (SIGABRT, as a failed native assertion);
-        ``exit``: ``os._exit(0)`` (what a Fortran ``STOP`` does: the process
-        ends with status 0 and no reply); ``segfault``: read address 0
-        (SIGSEGV). None: nothing.
-    """
-    if kind is None:
-        return
-    if kind == "hang":
-        while True:
-            time.sleep(3600.0)
-    if kind == "crash":
-        os.abort()
-    if kind == "exit":
-        os._exit(0)
-    if kind == "segfault":
-        import ctypes
-
-        ctypes.string_at(0)
-    raise ValueError(f"unknown fault kind {kind!r}; choose one of {', '.join(FAULT_KINDS)}")
 
 
 def _max_lift_to_drag(cl: np.ndarray, cd: np.ndarray) -> float:
@@ -167,7 +131,6 @@ def analyse_avl(request: AVLRequest) -> dict:
     t0 = time.perf_counter()
     wing = _wing(request.paneling, request.airfoil)
     wing.set_geometry(request.geometry, request.drag)
-    inject_fault(request.fault)
     t1 = time.perf_counter()
     pts, cls = [], []
     for c in request.cl_grid:
@@ -227,14 +190,3 @@ def operating_points_avl(geometry: WingGeometry, paneling: Paneling, airfoil: Ai
     wing.set_geometry(geometry, drag)
     return [wing.run_point(float(a)).__dict__ for a in alphas]
 
-
-def unchecked_run_avl(geometry: WingGeometry, paneling: Paneling, airfoil: Airfoil) -> np.ndarray:
-    """Worker entry for tests only: push geometry into AVL *without* validation and run.
-
-    A NaN chord or a zero-width panel makes AVL hang inside Fortran; the test
-    suite uses this to check that the worker's timeout turns such a hang into
-    an error while the next design still evaluates.
-    """
-    wing = _wing(paneling, airfoil)
-    wing.set_geometry(geometry, ProfileDrag(), validate=False)
-    return wing.run_avl(2.0)

@@ -34,8 +34,8 @@ class AVLAeroComp(om.ExplicitComponent):
     Attributes
     ----------
     n_calls : int
-        Designs this component has analysed (the count that
-        ``AeroOptions.fault_injection`` refers to).
+        Designs this component has analysed (counted before the analysis, so a
+        design that fails counts too).
     """
 
     def __init__(self, **kwargs):
@@ -89,7 +89,7 @@ class AVLAeroComp(om.ExplicitComponent):
         self.n_calls += 1
         try:
             res = analyse_wing(wing, opts, (float(inputs["ldelta_x"][0]),
-                                            float(inputs["ldelta_y"][0])), call_index=self.n_calls)
+                                            float(inputs["ldelta_y"][0])))
         except Exception as exc:
             if not exc.args or isinstance(exc.args[0], str):
                 raise

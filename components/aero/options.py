@@ -3,17 +3,23 @@
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from daimyo_mdao.components.aero.airfoil import ProfileDrag
-from daimyo_mdao.components.aero.avl_worker import FAULT_KINDS
 from daimyo_mdao.components.aero.wing import Paneling
 from daimyo_mdao.components.constants import DELTA_MAX, RHO
 from daimyo_mdao.errors import BadInputError
 
 _DEG = math.pi / 180.0
+
+#: The library's AVL worker entry point (default of ``AeroOptions.avl_entry_point``).
+DEFAULT_AVL_ENTRY_POINT: str = "daimyo_mdao.components.aero.avl_worker:analyse_avl"
+
+_DOTTED = r"[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*"
+_ENTRY_POINT = re.compile(rf"{_DOTTED}:{_DOTTED}")
 
 
 @dataclass(frozen=True)
@@ -99,16 +105,16 @@ class AeroOptions:
     symmetric : bool
         Export each surrogate as its exact even or odd part under the mirror image
         (see the module notes): twice the training points in the prediction.
-    fault_injection : str or None
-        Test-only hook for the fault-isolation tests (never set in normal
-        use; nothing reads the environment): comma-separated ``kind:n``
-        items, e.g. ``"hang:2,crash:4"``, meaning that the ``n``-th AVL call
-        (1-based) made by one :class:`AVLAeroComp` (its ``n``-th design; for
-        :func:`analyse_wing` its ``call_index``) fails *inside* the worker
-        process in the given way: ``hang`` (blocks until the ``timeout``
-        kills the worker), ``crash`` (``os.abort``), ``exit`` (``os._exit(0)``,
-        as a Fortran ``STOP``) or ``segfault``. See
-        :func:`~daimyo_mdao.components.aero.avl_worker.inject_fault`.
+    avl_entry_point : str
+        The function the AVL worker process runs for each design, as
+        ``"package.module:function"`` (default :data:`DEFAULT_AVL_ENTRY_POINT`,
+        :func:`~daimyo_mdao.components.aero.avl_worker.analyse_avl`). The worker
+        imports the module (with the parent's ``sys.path``) and calls the function
+        with the design's :class:`~daimyo_mdao.components.aero.avl_worker.AVLRequest`;
+        it must return what ``analyse_avl`` returns. A wrapper of your own plugs in
+        here (logging, caching, a patched solver); the fault-isolation tests plug in
+        one that hangs or kills the worker. A module the worker cannot import is an
+        error of the run, not a failed design.
     """
 
     paneling: Paneling = field(default_factory=Paneling)
@@ -127,11 +133,9 @@ class AeroOptions:
     align_thrust: bool = True
     max_trim_deflection: float = DELTA_MAX
     symmetric: bool = True
-    fault_injection: str | None = None
+    avl_entry_point: str = DEFAULT_AVL_ENTRY_POINT
 
     def __post_init__(self):  # noqa: D105
-        if self.fault_injection is not None:
-            _parse_faults(self.fault_injection)
         if self.surrogate not in ("gpx", "krg"):
             raise BadInputError(f"unknown surrogate {self.surrogate!r}; choose gpx or krg")
         if self.trend not in ("linear", "constant"):
@@ -144,30 +148,12 @@ class AeroOptions:
             raise BadInputError("cl_grid needs at least 3 lift coefficients")
         if not (self.rho > 0 and self.timeout > 0):
             raise BadInputError("rho and timeout must be > 0")
+        if not isinstance(self.avl_entry_point, str) or not _ENTRY_POINT.fullmatch(
+                self.avl_entry_point):
+            raise BadInputError(f"avl_entry_point must be a 'package.module:function' string, "
+                                f"got {self.avl_entry_point!r}")
 
     @property
     def n_train(self) -> int:
         """Training points of each exported surrogate (the DoE and, if symmetric, its images)."""
         return 2 * self.n_doe if self.symmetric else self.n_doe
-
-    def fault_for_call(self, call_index: int) -> str | None:
-        """Fault kind injected at the ``call_index``-th AVL call (None: none, the normal case)."""
-        if self.fault_injection is None:
-            return None
-        return _parse_faults(self.fault_injection).get(int(call_index))
-
-
-def _parse_faults(spec: str) -> dict[int, str]:
-    """Parse a ``fault_injection`` spec ``"kind:n[,kind:n...]"`` into ``{n: kind}``."""
-    faults: dict[int, str] = {}
-    if not isinstance(spec, str) or not spec.strip():
-        raise BadInputError(f"fault_injection must be a 'kind:n' string, got {spec!r}")
-    for item in spec.split(","):
-        kind, sep, num = item.strip().partition(":")
-        if not sep or kind not in FAULT_KINDS or not num.strip().isdigit() or int(num) < 1:
-            raise BadInputError(
-                f"fault_injection item {item.strip()!r} must be kind:n with kind one of "
-                f"{', '.join(FAULT_KINDS)} and n >= 1"
-            )
-        faults[int(num)] = kind
-    return faults

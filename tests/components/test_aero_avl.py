@@ -3,7 +3,9 @@
 import dataclasses
 import json
 import math
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import openmdao.api as om
@@ -21,7 +23,6 @@ from daimyo_mdao.components.aero.avl_wing import AVLWing
 from daimyo_mdao.components.aero.avl_worker import (
     operating_points_avl,
     run_states_avl,
-    unchecked_run_avl,
 )
 from daimyo_mdao.components.aero.comp import AVLAeroComp, surrogates_from_outputs
 from daimyo_mdao.components.aero.frames import (
@@ -44,6 +45,9 @@ from daimyo_mdao.components.geometry.mass import geometry_and_mass
 from daimyo_mdao.resources import paper_tables
 from daimyo_mdao.surrogates.kriging import predict
 from daimyo_mdao.workers import PersistentWorker
+
+sys.path.insert(0, str(Path(__file__).parent))
+from avl_faults import unchecked_run_avl  # noqa: E402
 
 PAPER = paper_tables()["variables"]
 FAST = AeroOptions(n_doe=20, cl_grid=(0.0, 0.2, 0.4, 0.6))

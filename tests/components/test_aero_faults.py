@@ -1,24 +1,30 @@
 """Fault isolation of the aero block: a hang or crash inside AVL costs one design, not the run.
 
-The faults are injected inside the AVL worker process through the test-only
-``AeroOptions.fault_injection`` hook (the n-th design of a component hangs in
+The faults are injected inside the AVL worker process through the aero block's
+``AeroOptions.avl_entry_point``, pointed at the failing entry points of
+``avl_faults.py`` (the n-th design of a ``faulty_aero.FaultyAVLAeroComp`` hangs in
 the worker, or the worker aborts, exits as a Fortran STOP does, or segfaults).
 """
 
+import sys
 import time
 import warnings
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import openmdao.api as om
 import pytest
 
 from daimyo_mdao.components.aero.analysis import aero_analysis, default_worker
-from daimyo_mdao.components.aero.comp import AVLAeroComp
-from daimyo_mdao.components.aero.options import AeroOptions
+from daimyo_mdao.components.aero.options import DEFAULT_AVL_ENTRY_POINT, AeroOptions
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES, preset_design
 from daimyo_mdao.components.geometry.comp import GeometryMassComp
 from daimyo_mdao.errors import BadInputError
+
+sys.path.insert(0, str(Path(__file__).parent))
+from avl_faults import fault_entry_point, fault_for_call, parse_faults  # noqa: E402
+from faulty_aero import FaultyAVLAeroComp  # noqa: E402
 
 # A unique timeout gives these tests their own AVL worker (default_worker is keyed by it).
 # A normal call with 20 DoE states takes under 1 s on a warm worker (about 2 s for a fresh
@@ -54,11 +60,12 @@ def _warm_worker():
     return worker
 
 
-def _doe_problem(options, designs, rec_path):
+def _doe_problem(options, faults, designs, rec_path):
     prob = om.Problem(reports=False)
     prob.model.add_subsystem("geometry", GeometryMassComp(),
                              promotes_inputs=list(DESIGN_VARIABLE_NAMES))
-    prob.model.add_subsystem("aero", AVLAeroComp(aero_options=options))
+    prob.model.add_subsystem("aero", FaultyAVLAeroComp(aero_options=options,
+                                                       fault_injection=faults))
     for n in GEOMETRY_TO_AERO:
         prob.model.connect(f"geometry.{n}", f"aero.{n}")
     prob.model.connect("f_con", "aero.f_con")
@@ -77,11 +84,11 @@ def _doe_problem(options, designs, rec_path):
 
 
 def test_hang_and_crash_cost_one_design_each(tmp_path):
-    opts = AeroOptions(n_doe=20, timeout=TIMEOUT, fault_injection="hang:2,crash:3")
+    opts = AeroOptions(n_doe=20, timeout=TIMEOUT)
     designs = _designs()
     worker = _warm_worker()
     restarts0 = worker.n_restarts
-    prob = _doe_problem(opts, designs, tmp_path / "cases.sql")
+    prob = _doe_problem(opts, "hang:2,crash:3", designs, tmp_path / "cases.sql")
     t0 = time.perf_counter()
     prob.run_driver()
     elapsed = time.perf_counter() - t0
@@ -102,8 +109,10 @@ def test_hang_and_crash_cost_one_design_each(tmp_path):
     assert worker.n_restarts - restarts0 == 2
     assert worker.pid is not None
 
-    # the designs after the faults are evaluated exactly as without faults
-    clean = replace(opts, fault_injection=None)
+    # the designs after the faults are evaluated exactly as without faults (the
+    # component's options are the clean ones again: only its faulty designs swap them)
+    clean = prob.model.aero.options["aero_options"]
+    assert clean == opts and clean.avl_entry_point == DEFAULT_AVL_ENTRY_POINT
     for case, design in ((cases[0], designs[0]), (cases[3], designs[3])):
         ref = aero_analysis(design, clean, worker=worker)
         assert case.get_val("aero.K_L")[0] == pytest.approx(ref.K_L, rel=1e-10)
@@ -114,7 +123,7 @@ def test_hang_and_crash_cost_one_design_each(tmp_path):
 
 @pytest.mark.parametrize("kind", ["exit", "segfault"])
 def test_other_native_failures_become_analysis_errors(kind):
-    opts = AeroOptions(n_doe=20, timeout=TIMEOUT, fault_injection=f"{kind}:1")
+    opts = AeroOptions(n_doe=20, timeout=TIMEOUT, avl_entry_point=fault_entry_point(kind))
     worker = _warm_worker()
     pid = worker.pid
     design = preset_design("baseline")
@@ -123,18 +132,35 @@ def test_other_native_failures_become_analysis_errors(kind):
         aero_analysis(design, opts, worker=worker)
     assert time.perf_counter() - t0 < TIMEOUT
     assert worker.pid is None or worker.pid != pid
-    res = aero_analysis(design, replace(opts, fault_injection=None), worker=worker)
+    res = aero_analysis(design, replace(opts, avl_entry_point=DEFAULT_AVL_ENTRY_POINT),
+                        worker=worker)
     assert res.K_L > 0 and worker.pid is not None
 
 
 @pytest.mark.parametrize("spec", ["hang", "hang:0", "melt:2", "crash:x", "", "hang:1,,"])
 def test_malformed_fault_spec_is_refused(spec):
     with pytest.raises(BadInputError, match="fault_injection"):
-        AeroOptions(fault_injection=spec)
+        parse_faults(spec)
+    with pytest.raises(BadInputError, match="fault_injection"):
+        FaultyAVLAeroComp(fault_injection=spec)
 
 
 def test_fault_spec_parsing():
-    opts = AeroOptions(fault_injection="hang:2, crash:5,segfault:7")
-    assert [opts.fault_for_call(i) for i in range(1, 9)] == [
+    spec = "hang:2, crash:5,segfault:7"
+    assert [fault_for_call(spec, i) for i in range(1, 9)] == [
         None, "hang", None, None, "crash", None, "segfault", None]
-    assert AeroOptions().fault_for_call(1) is None
+    assert fault_for_call(None, 1) is None
+
+
+def test_the_default_entry_point_is_the_librarys():
+    from daimyo_mdao.components.aero.avl_worker import analyse_avl
+    from daimyo_mdao.workers import function_path
+
+    assert AeroOptions().avl_entry_point == DEFAULT_AVL_ENTRY_POINT == function_path(analyse_avl)
+    assert fault_entry_point("hang") == "avl_faults:analyse_avl_hang"
+
+
+@pytest.mark.parametrize("entry", ["analyse_avl", "pkg.mod:", ":func", "pkg mod:f", "a:b:c", 3])
+def test_malformed_entry_point_is_refused(entry):
+    with pytest.raises(BadInputError, match="avl_entry_point"):
+        AeroOptions(avl_entry_point=entry)

@@ -4,19 +4,21 @@ The run goes through :func:`run_daimyo` (run folder, baseline, outer
 ``DaimyoBODriver``, recorder, summary) with a small stand-in problem: the real
 geometry and AVL aero blocks, and two cheap objectives taken from the aero
 results (so that a design evaluation costs about a second, not a minute). The
-test-only ``AeroOptions.fault_injection`` hook makes the third design the aero
-block sees hang inside the worker and the fourth one abort it.
+aero block is the tests' ``FaultyAVLAeroComp`` (``tests/components/faulty_aero.py``):
+its ``fault_injection`` spec makes the third design it sees hang inside the worker
+and the fourth one abort it (through ``AeroOptions.avl_entry_point``).
 """
 
 import json
+import sys
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 import openmdao.api as om
 
 from daimyo_mdao.components.aero.analysis import aero_analysis, default_worker
-from daimyo_mdao.components.aero.comp import AVLAeroComp
 from daimyo_mdao.components.aero.options import AeroOptions
 from daimyo_mdao.components.design import (
     DESIGN_VARIABLE_NAMES,
@@ -30,6 +32,9 @@ from daimyo_mdao.drivers import DaimyoBODriver
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.run import read_cases, run_daimyo
 
+sys.path.insert(0, str(Path(__file__).parents[1] / "components"))
+from faulty_aero import FaultyAVLAeroComp  # noqa: E402
+
 TIMEOUT = 8.0  # a warm AVL call with 20 DoE states takes under 1 s
 GEOMETRY_TO_AERO = ("x_le", "y_le", "z_le", "chord", "twist", "S", "b", "c", "x_cog", "z_cog",
                     "ldelta_x", "ldelta_y")
@@ -41,8 +46,8 @@ def _builder(faults):
         model = prob.model
         model.add_subsystem("geometry", GeometryMassComp(),
                             promotes_inputs=list(DESIGN_VARIABLE_NAMES))
-        opts = AeroOptions(n_doe=20, timeout=TIMEOUT, seed=seed, fault_injection=faults)
-        model.add_subsystem("aero", AVLAeroComp(aero_options=opts))
+        opts = AeroOptions(n_doe=20, timeout=TIMEOUT, seed=seed)
+        model.add_subsystem("aero", FaultyAVLAeroComp(aero_options=opts, fault_injection=faults))
         for n in GEOMETRY_TO_AERO:
             model.connect(f"geometry.{n}", f"aero.{n}")
         model.connect("f_con", "aero.f_con")
