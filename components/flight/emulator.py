@@ -32,13 +32,14 @@ The emulator is the paper's high-fidelity environment F_HF(xi, u | d, eps)
   ``0 <= T_i <= 25 N`` and ``|delta_i| <= 15 deg``.
 * **Integration**: classical Runge-Kutta 4 with ``substeps`` steps per control
   period (default 1, i.e. the 10 ms period); the input ramp and the turbulence
-  are evaluated at the stage times. Against 4 substeps, 128 HF flights each of
-  the baseline and of a stable Sobol design (8 samples, 4 gain sets, all
-  missions) change their thrust integral by at most 0.075 % (0.005 % summed
-  over the missions, far below the Monte Carlo spread), their state-error
-  integral by 0.2 % and their crash set not at all; 2 substeps cost 1.5 times
-  as much for 0.004 % (``tests/components/test_emulator.py`` checks the
-  default against its half step).
+  are evaluated at the stage times (:meth:`Emulator.integrate_period`, which a
+  subclass may override, e.g. with an adaptive reference integrator). Against 4
+  substeps, 128 HF flights each of the baseline and of a stable Sobol design (8
+  samples, 4 gain sets, all missions) change their thrust integral by at most
+  0.075 % (0.005 % summed over the missions, far below the Monte Carlo spread),
+  their state-error integral by 0.2 % and their crash set not at all; 2 substeps
+  cost 1.5 times as much for 0.004 % (``tests/components/test_emulator.py``
+  checks the default against its half step).
 * **Irreducible stochasticity** eps: :class:`Disturbances` (module
   :mod:`~daimyo_mdao.components.flight.disturbances`, re-exported here; wind, turbulence,
   thrust, aerodynamic, mass, inertia and cog scatter, initial-state error,
