@@ -34,13 +34,15 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "RAYO
 import numpy as np  # noqa: E402
 import openmdao.api as om  # noqa: E402
 
-from daimyo_mdao.components.aero_avl import AeroOptions, AVLAeroComp, default_worker  # noqa: E402
+from daimyo_mdao.components.aero.analysis import default_worker  # noqa: E402
+from daimyo_mdao.components.aero.comp import AVLAeroComp  # noqa: E402
+from daimyo_mdao.components.aero.options import AeroOptions  # noqa: E402
 from daimyo_mdao.components.design import (  # noqa: E402
     DESIGN_VARIABLE_NAMES,
     DESIGN_VARIABLES,
     validate_design,
 )
-from daimyo_mdao.components.geometry import GeometryMassComp  # noqa: E402
+from daimyo_mdao.components.geometry.comp import GeometryMassComp  # noqa: E402
 from daimyo_mdao.errors import BadInputError  # noqa: E402
 
 _GEOMETRY_TO_AERO = ("x_le", "y_le", "z_le", "chord", "twist", "S", "b", "c", "x_cog", "z_cog",

@@ -11,7 +11,7 @@ without a display.
 
 The planform figure is the one place that knows the tail-sitter's geometry: it
 takes the 12 design variables and asks
-:func:`daimyo_mdao.components.geometry.geometry_and_mass` (imported when
+:func:`daimyo_mdao.components.geometry.mass.geometry_and_mass` (imported when
 called, so this module stays importable on its own) for the section leading
 edges and chords.
 """
@@ -26,6 +26,8 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+
+from daimyo_mdao.pareto import pareto_indices
 
 #: Resolution of the PNG files [dots per inch].
 PNG_DPI = 150
@@ -43,13 +45,14 @@ REALITY_GAP_METRICS: dict[str, tuple[str, float]] = {
 # --------------------------------------------------------------------------- output
 
 
-def _figure(width: float, height: float) -> Figure:
+def new_figure(width: float, height: float) -> Figure:
+    """Return a matplotlib figure on the Agg canvas (never pyplot: no backend change)."""
     fig = Figure(figsize=(width, height), layout="constrained")
     FigureCanvasAgg(fig)
     return fig
 
 
-def _save(fig: Figure, path: str | Path) -> list[Path]:
+def save_figure(fig: Figure, path: str | Path) -> list[Path]:
     """Write ``fig`` as PNG and PDF next to ``path``; return the two paths."""
     base = Path(path)
     if base.suffix.lower() in (".png", ".pdf"):
@@ -70,7 +73,7 @@ def plot_pareto(
     evaluated_means: Sequence[float],
     evaluated_variances: Sequence[float],
     success_mask: Sequence[bool],
-    pareto_idx: Sequence[int],
+    pareto_idx: Sequence[int] | None,
     baseline: tuple[float, float] | None,
     path: str | Path,
     labels: Sequence[str] | None = None,
@@ -90,8 +93,9 @@ def plot_pareto(
         Objectives of every evaluated design (NaN allowed for failed ones).
     success_mask : sequence of bool
         Whether each evaluation succeeded.
-    pareto_idx : sequence of int
-        Indices (into the evaluated arrays) of the Pareto designs.
+    pareto_idx : sequence of int or None
+        Indices (into the evaluated arrays) of the Pareto designs; None: the
+        non-dominated successful designs (:func:`daimyo_mdao.pareto.pareto_indices`).
     baseline : (float, float) or None
         ``(mean, variance)`` of the baseline design.
     path : str or Path
@@ -112,18 +116,22 @@ def plot_pareto(
     mean = np.asarray(evaluated_means, dtype=float).ravel()
     var = np.asarray(evaluated_variances, dtype=float).ravel()
     ok = np.asarray(success_mask, dtype=bool).ravel()
-    idx = np.asarray(pareto_idx, dtype=int).ravel()
     if not (mean.shape == var.shape == ok.shape):
         raise ValueError(
             f"means ({mean.size}), variances ({var.size}) and success_mask ({ok.size}) "
             "must have the same length"
         )
+    if pareto_idx is None:
+        objs = np.column_stack([mean, var])
+        objs[~ok] = np.nan  # failed designs are never Pareto designs
+        pareto_idx = pareto_indices(objs)
+    idx = np.asarray(pareto_idx, dtype=int).ravel()
     if idx.size and (idx.min() < 0 or idx.max() >= mean.size):
         raise ValueError("pareto_idx holds an index outside the evaluated designs")
     if labels is not None and len(labels) != idx.size:
         raise ValueError("labels must have one entry per Pareto design")
 
-    fig = _figure(6.4, 4.8)
+    fig = new_figure(6.4, 4.8)
     ax = fig.add_subplot()
     finite = np.isfinite(mean) & np.isfinite(var)
     good = ok & finite
@@ -163,7 +171,7 @@ def plot_pareto(
     ax.set_title(title, fontsize=10)
     ax.grid(True, lw=0.4, alpha=0.5)
     ax.legend(fontsize=8, loc="best")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # --------------------------------------------------------------------------- planforms
@@ -214,7 +222,7 @@ def planform_outline(
     geometry : callable, optional
         ``design -> dict`` with ``x_le y_le chord`` per section (3,), ``x_cog``,
         ``lT_x`` and ``lT_y``; default
-        :func:`daimyo_mdao.components.geometry.geometry_and_mass` (bounds not
+        :func:`daimyo_mdao.components.geometry.mass.geometry_and_mass` (bounds not
         enforced, so any geometrically valid design can be drawn).
 
     Returns
@@ -232,7 +240,7 @@ def planform_outline(
     ``(lT_y, x_cog - lT_x)``, the station the lever arms are computed from.
     """
     if geometry is None:
-        from daimyo_mdao.components.geometry import geometry_and_mass
+        from daimyo_mdao.components.geometry.mass import geometry_and_mass
 
         def geometry(d):
             return geometry_and_mass(d, check_bounds=False)
@@ -328,7 +336,7 @@ def plot_planforms(
     width = 3.0 * ncols
     panel_height = 0.85 * width / ncols * (xmax - xmin + 2 * pad) / (ymax + 0.02)
     height = nrows * (panel_height + 0.55) + 0.35
-    fig = _figure(width, max(height, 2.5))
+    fig = new_figure(width, max(height, 2.5))
     colors = ["tab:gray", "tab:gray"] if bounds is not None else []
     palette = ["tab:orange", "tab:blue", "tab:green", "tab:purple", "tab:red", "tab:brown",
                "tab:pink", "tab:olive", "tab:cyan"]
@@ -355,7 +363,7 @@ def plot_planforms(
         ax.set_ylabel("x (aft) [m]", fontsize=8)
     fig.suptitle("Half planforms (dashed: elevon hinge line, o: propeller, +: cog)",
                  fontsize=9)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # --------------------------------------------------------------------------- convergence
@@ -372,7 +380,10 @@ def plot_convergence(
     Parameters
     ----------
     hypervolume_per_iteration : sequence of float
-        Dominated hypervolume after each iteration (NaN before the first success).
+        Dominated hypervolume after each iteration (NaN before the first success), as
+        :func:`daimyo_mdao.pareto.hypervolume_history` gives it: ``summary.json``'s
+        ``hypervolume_history`` (one value per evaluation, in the objectives' units)
+        or the driver's ``hypervolume_history`` (one per BO iteration).
     best_values : mapping or array
         Best value of each objective so far, per iteration: a mapping
         name -> sequence, or an array of shape (n_iterations, n_objectives).
@@ -396,7 +407,7 @@ def plot_convergence(
             arr = arr[:, None]
         names = [f"objective {k + 1}" for k in range(arr.shape[1])]
         cols = [arr[:, k] for k in range(arr.shape[1])]
-    fig = _figure(6.4, 2.0 + 1.6 * len(cols))
+    fig = new_figure(6.4, 2.0 + 1.6 * len(cols))
     axes = fig.subplots(1 + len(cols), 1, sharex=True, squeeze=False)[:, 0]
     axes[0].plot(np.arange(1, hv.size + 1), hv, color="tab:blue", marker=".", ms=3, lw=1.2)
     axes[0].set_ylabel("hypervolume")
@@ -416,7 +427,7 @@ def plot_convergence(
                      va="bottom", fontsize=8)
     axes[-1].set_xlabel("iteration")
     fig.suptitle("Convergence of the outer optimisation", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # --------------------------------------------------------------------------- reality gap
@@ -486,7 +497,7 @@ def plot_reality_gap(
 
     ncols = 2 if len(metrics) > 1 else 1
     nrows = math.ceil(len(metrics) / ncols)
-    fig = _figure(5.2 * ncols, 2.9 * nrows + 0.6)
+    fig = new_figure(5.2 * ncols, 2.9 * nrows + 0.6)
     axes = fig.subplots(nrows, ncols, squeeze=False)
     width = 0.8 / len(designs)
     xs = np.arange(len(missions))
@@ -514,4 +525,4 @@ def plot_reality_gap(
     fig.legend(handles, labels, loc="outside lower center", ncols=min(len(designs), 6),
                fontsize=8)
     fig.suptitle("Reality gap: low-fidelity reference vs emulator flight", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -57,24 +57,19 @@ from typing import Any, Callable, Sequence
 
 import openmdao.api as om
 
-from daimyo_mdao.components.emulator import Disturbances
-from daimyo_mdao.drivers import DaimyoBODriver
+from daimyo_mdao.components.flight.disturbances import Disturbances
+from daimyo_mdao.plots import new_figure, save_figure
 from daimyo_mdao.problems.budget import Budget
-from daimyo_mdao.problems.daimyo_tailsitter import (
-    OBJECTIVES,
-    add_design_blocks,
-    add_design_variables,
-)
+from daimyo_mdao.problems.daimyo_tailsitter import build_problem as build_daimyo
 from daimyo_mdao.problems.emulator_check import emulator_check
+from daimyo_mdao.problems.problem_spec import ProblemSpec, problem_for
 from daimyo_mdao.problems.study_tools import (
     design_key,
-    new_figure,
     progress,
     read_json,
-    save_figure,
     write_json,
 )
-from daimyo_mdao.problems.tailsitter_architecture import MISSION_NAMES, mission_subsystem_names
+from daimyo_mdao.problems.tailsitter_architecture import MISSION_NAMES
 
 #: Name stored in ``run.json``.
 PROBLEM_NAME = "ablation_no_emulator"
@@ -86,26 +81,14 @@ CHECKS_FILE = "emulator_checks.json"
 PLOT_NAME = "ablation_no_emulator"
 
 
-def add_reference_thrust(model: om.Group, missions: Sequence[str]) -> None:
-    """Add ``reference_thrust``: the OCPs' reference thrust integrals summed over the missions."""
-    missions = tuple(missions)
-    expr = "reference_thrust = " + " + ".join(missions)
-    kwargs: dict[str, Any] = {m: {"units": "N*s", "val": 0.0} for m in missions}
-    kwargs["reference_thrust"] = {"units": "N*s", "val": 0.0}
-    model.add_subsystem("reference", om.ExecComp(expr, **kwargs),
-                        promotes_outputs=["reference_thrust"])
-    for m in missions:
-        _, ocp = mission_subsystem_names(m)
-        model.connect(f"{ocp}.thrust_integral", f"reference.{m}")
-
-
 def build_problem(
     budget: Budget | None = None,
     seed: int = 0,
     *,
-    missions: Sequence[str] = MISSION_NAMES,
+    missions: Sequence[str] | None = None,
     disturbances: Disturbances | None = None,
     verbose: bool = True,
+    problem: ProblemSpec | None = None,
 ) -> om.Problem:
     """Assemble the nested co-design without the reality emulator.
 
@@ -115,36 +98,26 @@ def build_problem(
         Run budget (default :meth:`Budget.quick`), as for the DAIMYO problem.
     seed : int
         Seed of the outer BO, the inner BO and the common random numbers.
-    missions : sequence of str
-        Missions flown (default: all four).
+    missions : sequence of str, optional
+        Missions flown (default: the problem's).
     disturbances : Disturbances, optional
-        Stochasticity of the closed loop (default: the documented defaults).
+        Stochasticity of the closed loop (default: the problem's).
     verbose : bool
         Progress of the outer BO on stderr.
+    problem : ProblemSpec, optional
+        The co-design problem (default: the paper's tail-sitter).
 
     Returns
     -------
     om.Problem
         Not set up; the driver is a two-objective :class:`DaimyoBODriver`
-        over the 12 design variables; the model's flights use the
-        low-fidelity plant (``aero="lf"``).
+        over the design variables; the model (the design evaluation) flies the
+        low-fidelity plant (``aero="lf"``) and sums the references' thrust
+        integrals (``reference_thrust``).
     """
-    budget = Budget.quick() if budget is None else budget
-    prob = om.Problem(reports=False, name=PROBLEM_NAME)
-    add_design_blocks(prob.model, budget, seed, missions, disturbances, aero="lf")
-    add_reference_thrust(prob.model, missions)
-    add_design_variables(prob.model)
-    for obj in OBJECTIVES:
-        prob.model.add_objective(obj)
-    prob.driver = DaimyoBODriver(
-        n_initial=budget.n_initial, max_iterations=budget.max_iterations,
-        stop_fraction=budget.stop_fraction, q=budget.batch_size, seed=seed, verbose=verbose,
-    )
-    prob.driver.recording_options["includes"] = ["tuning.gains", "tuning.fcp_mean",
-                                                 "reference_thrust"]
-    prob.driver.recording_options["record_desvars"] = True
-    prob.driver.recording_options["record_objectives"] = True
-    return prob
+    return build_daimyo(budget, seed, problem=problem_for(problem, missions),
+                        disturbances=disturbances, aero="lf", verbose=verbose,
+                        reference_thrust=True, name=PROBLEM_NAME)
 
 
 def check_designs(
@@ -155,6 +128,7 @@ def check_designs(
     missions: Sequence[str] = MISSION_NAMES,
     disturbances: Disturbances | None = None,
     max_designs: int | None = None,
+    problem: ProblemSpec | None = None,
 ) -> dict[str, Any]:
     """Fly the Pareto designs of a finished ablation run (and the baseline) in the emulator.
 
@@ -194,7 +168,8 @@ def check_designs(
         key = f"seed={seed};gains={gains is not None};" + design_key(design)
         if key not in cache:
             cache[key] = emulator_check(design, budget, seed, missions=missions,
-                                        disturbances=disturbances, given_gains=gains)
+                                        disturbances=disturbances, given_gains=gains,
+                                        problem=problem)
             write_json(cache_path, cache)
         return cache[key]
 
@@ -290,7 +265,8 @@ def plot_check(ablation: dict[str, Any], path: Path) -> list[Path]:
 
 def make_post(missions: Sequence[str] = MISSION_NAMES,
               disturbances: Disturbances | None = None,
-              max_designs: int | None = None) -> Callable[[Path, dict, Budget, int], None]:
+              max_designs: int | None = None,
+              problem: ProblemSpec | None = None) -> Callable[[Path, dict, Budget, int], None]:
     """Return the ``post`` hook of :func:`run_daimyo` that adds the emulator checks.
 
     The hook writes ``summary["ablation"]`` (see :func:`check_designs`) and the
@@ -299,7 +275,7 @@ def make_post(missions: Sequence[str] = MISSION_NAMES,
 
     def post(folder: Path, summary: dict, budget: Budget, seed: int) -> None:
         ablation = check_designs(folder, summary, budget, seed, missions, disturbances,
-                                 max_designs)
+                                 max_designs, problem)
         summary["ablation"] = ablation
         plot_check(ablation, Path(folder) / PLOT_NAME)
         progress("ablation", f"{ablation['n_fly']} of {ablation['n_checked']} Pareto designs "
@@ -311,8 +287,8 @@ def make_post(missions: Sequence[str] = MISSION_NAMES,
 
 
 def run(budget: str | Path | Budget = "quick", out: str | Path = DEFAULT_OUT, seed: int = 0,
-        resume: bool = False, missions: Sequence[str] = MISSION_NAMES,
-        max_designs: int | None = None) -> int:
+        resume: bool = False, missions: Sequence[str] | None = None,
+        max_designs: int | None = None, problem: ProblemSpec | None = None) -> int:
     """Run the ablation into a run folder (``cases.sql``, ``summary.json``, plots).
 
     Parameters
@@ -325,10 +301,12 @@ def run(budget: str | Path | Budget = "quick", out: str | Path = DEFAULT_OUT, se
         Seed of every random stream.
     resume : bool
         Continue a killed run in ``out``.
-    missions : sequence of str
-        Missions flown.
+    missions : sequence of str, optional
+        Missions flown (default: the problem's).
     max_designs : int, optional
         Check at most this many Pareto designs in the emulator.
+    problem : ProblemSpec, optional
+        The co-design problem (default: the paper's tail-sitter).
 
     Returns
     -------
@@ -337,14 +315,18 @@ def run(budget: str | Path | Budget = "quick", out: str | Path = DEFAULT_OUT, se
     """
     from daimyo_mdao.problems.run import run_daimyo
 
-    missions = tuple(missions)
+    spec = problem_for(problem, missions)
+    missions = spec.mission_names
 
     def builder(b: Budget, s: int) -> om.Problem:
-        return build_problem(b, s, missions=missions)
+        return build_problem(b, s, problem=spec)
 
-    name = PROBLEM_NAME if missions == MISSION_NAMES else f"{PROBLEM_NAME}[{','.join(missions)}]"
+    base = PROBLEM_NAME if problem is None else f"{PROBLEM_NAME}:{spec.name}"
+    default = ProblemSpec.paper().mission_names if problem is None else problem.mission_names
+    name = base if missions == default else f"{base}[{','.join(missions)}]"
     return run_daimyo(budget, out, seed=seed, resume=resume, problem_name=name,
-                      builder=builder, post=make_post(missions, max_designs=max_designs))
+                      builder=builder, post=make_post(missions, max_designs=max_designs,
+                                                      problem=spec))
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -365,3 +347,4 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+

@@ -22,6 +22,7 @@ plots
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import time
@@ -39,9 +40,13 @@ from daimyo_mdao.components.design import (
     GAIN_NAMES,
     preset_design,
 )
+from daimyo_mdao.drivers.resume import recorded_iterations
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.jsonio import write_json
+from daimyo_mdao.pareto import hypervolume_history, pareto_indices, run_reference_point
 from daimyo_mdao.problems.budget import Budget
+from daimyo_mdao.problems.problem_file import problem_to_dict
+from daimyo_mdao.problems.problem_spec import ProblemSpec
 from daimyo_mdao.runfolder import (
     CASES_FILE,
     check_case_file,
@@ -63,36 +68,6 @@ def _progress(msg: str) -> None:
 
 def _atomic_json(path: Path, obj: Any) -> None:
     write_json(path, obj)
-
-
-def pareto_indices(points: np.ndarray) -> np.ndarray:
-    """Return the indices of the non-dominated rows of ``points`` (all objectives minimised).
-
-    Parameters
-    ----------
-    points : ndarray
-        ``(n, m)`` objective values (finite rows only are considered).
-
-    Returns
-    -------
-    ndarray
-        Sorted indices of the non-dominated rows (duplicates kept once).
-    """
-    pts = np.asarray(points, dtype=float)
-    keep = []
-    for i, p in enumerate(pts):
-        if not np.all(np.isfinite(p)):
-            continue
-        dominated = False
-        for j, q in enumerate(pts):
-            if j == i or not np.all(np.isfinite(q)):
-                continue
-            if np.all(q <= p) and (np.any(q < p) or j < i):
-                dominated = True
-                break
-        if not dominated:
-            keep.append(i)
-    return np.asarray(keep, dtype=int)
 
 
 def design_of_case(case: Any) -> dict[str, float]:
@@ -132,21 +107,6 @@ def read_cases(path: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def hypervolume_2d(points: np.ndarray, ref: np.ndarray) -> float:
-    """Hypervolume dominated by 2-objective ``points`` up to ``ref`` (minimisation)."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    pts = pts[np.all(np.isfinite(pts), axis=1) & np.all(pts < ref, axis=1)]
-    if pts.size == 0:
-        return 0.0
-    pts = pts[np.argsort(pts[:, 0])]
-    hv, best_y = 0.0, ref[1]
-    for x, y in pts:
-        if y < best_y:
-            hv += (ref[0] - x) * (best_y - y)
-            best_y = y
-    return float(hv)
-
-
 def summarize(folder: Path, wall_time_s: float | None = None) -> dict[str, Any]:
     """Build the ``summary.json`` content of a run folder from its recorder file."""
     folder = Path(folder)
@@ -160,12 +120,11 @@ def summarize(folder: Path, wall_time_s: float | None = None) -> dict[str, Any]:
     ok = np.isfinite(objs).all(axis=1) if rows else np.zeros(0, bool)
     hv_hist: list[float] = []
     if ok.any():
-        pts = objs[ok]
-        ref = pts.max(axis=0) + 0.1 * np.maximum(np.ptp(pts, axis=0), 1e-12)
-        if baseline and baseline.get("success"):
-            ref = np.maximum(ref, np.array([baseline["mean"], baseline["variance"]]) * 1.1)
-        for k in range(1, len(rows) + 1):
-            hv_hist.append(hypervolume_2d(objs[:k], ref))
+        # after each evaluation, with the driver's reference point (daimyo_mdao.pareto):
+        # the same numbers as its progress lines and hypervolume_history (no constraints:
+        # successful is feasible)
+        initial = recorded_iterations(folder / CASES_FILE) == 0
+        hv_hist = hypervolume_history(objs, ok, run_reference_point(objs, ok, initial))
     pareto = []
     for i in par:
         r = rows[i]
@@ -222,16 +181,18 @@ def write_plots(folder: Path, summary: dict[str, Any]) -> list[Path]:
     return paths
 
 
-def evaluate_baseline(prob: om.Problem, folder: Path) -> dict[str, Any]:
-    """Evaluate (or, on resume, reload) the baseline design through the whole model."""
+def evaluate_baseline(prob: om.Problem, folder: Path,
+                      problem: ProblemSpec | None = None) -> dict[str, Any]:
+    """Evaluate (or, on resume, reload) the problem's baseline design through the whole model."""
     from daimyo_mdao.problems.daimyo_tailsitter import gains_of, set_design
 
     path = folder / BASELINE_FILE
     cached = mpi.on_root(_read_json, path)  # rank 0 decides, every rank gets the same
     if cached is not None:
         return cached
-    design = preset_design("baseline")
-    set_design(prob, design)
+    problem = ProblemSpec.paper() if problem is None else problem
+    design = problem.baseline_design
+    set_design(prob, design, problem)
     t0 = time.perf_counter()
     _progress("evaluating the baseline design")
     res: dict[str, Any] = {"variables": design}
@@ -262,6 +223,7 @@ def run_daimyo(
     problem_name: str = "daimyo_tailsitter",
     builder: Callable[..., om.Problem] | None = None,
     post: Callable[[Path, dict[str, Any], Budget, int], None] | None = None,
+    problem: ProblemSpec | None = None,
 ) -> int:
     """Run a DAIMYO problem into an output folder; return the exit status.
 
@@ -276,12 +238,18 @@ def run_daimyo(
     resume : bool
         Continue the run recorded in ``out`` without re-evaluating its cases.
     problem_name : str
-        Stored in ``run.json``.
+        Stored in ``run.json`` (the problem's own name when ``problem`` is given and
+        no builder).
     builder : callable, optional
-        ``builder(budget, seed) -> om.Problem`` (default: the DAIMYO problem).
+        ``builder(budget, seed) -> om.Problem`` (default: the DAIMYO problem of
+        ``problem``).
     post : callable, optional
         Extra work after the summary (``post(folder, summary, budget, seed)``),
-        e.g. the reality gap of the Pareto designs.
+        e.g. the reality gap of the Pareto designs (the default with the DAIMYO
+        problem).
+    problem : ProblemSpec, optional
+        The co-design problem (default: the paper's tail-sitter); a resumed run must
+        be of the same problem.
 
     Returns
     -------
@@ -292,13 +260,23 @@ def run_daimyo(
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise BadInputError(f"seed must be a non-negative integer, got {seed!r}")
     folder = Path(out)
-    meta = {"problem": problem_name, "budget": budget.to_dict(), "seed": seed}
+    spec = ProblemSpec.paper() if problem is None else problem
+    if builder is None and problem is not None:
+        problem_name = problem.name
+    meta: dict[str, Any] = {"problem": problem_name, "budget": budget.to_dict(), "seed": seed}
+    if problem is not None and problem != ProblemSpec.paper():
+        meta["problem_file"] = problem_to_dict(problem)
     check_run_folder(folder, meta, resume)  # bad folders refused before the setup; no write
+    daimyo = builder is None
     if builder is None:
-        from daimyo_mdao.problems.daimyo_tailsitter import build_problem as builder
+        from daimyo_mdao.problems.daimyo_tailsitter import build_problem
         from daimyo_mdao.problems.reality_gap import run_gap_post
 
-        post = run_gap_post if post is None else post
+        def builder(b: Budget, s: int) -> om.Problem:
+            return build_problem(b, s, problem=spec)
+
+        if post is None:
+            post = functools.partial(run_gap_post, problem=spec)
     t0 = time.perf_counter()
     # Set the problem up before anything is written: ``openmdao n2`` stops a script
     # after final_setup, and must not leave a half-made run folder behind.
@@ -308,25 +286,40 @@ def run_daimyo(
         prob.setup(**mpi.setup_options())
         prob.final_setup()
     source = mpi.on_root(prepare_run_folder, folder, meta, resume)  # once, result to all
+    if daimyo:  # the problem's XDSM beside its results (a fifth mission: a fifth pair)
+        mpi.on_root(_write_run_xdsm, folder, spec.mission_names)
     if resume:
         prob.driver.options["resume"] = True
         prob.driver.options["resume_file"] = str(source)
     prob.driver.add_recorder(om.SqliteRecorder(str(folder / CASES_FILE)))
-    baseline = evaluate_baseline(prob, folder)
+    baseline = evaluate_baseline(prob, folder, spec)
     _progress(f"outer BO: {budget.n_initial} initial designs + up to {budget.max_iterations} "
               f"iterations (budget {budget.name}, seed {seed})")
     prob.run_driver()  # every rank: the driver shares out the evaluations
     prob.cleanup()
     if mpi.is_root():  # rank 0 recorded every case; it alone writes and prints
-        _finish_run(folder, prob, baseline, budget, seed, post, t0)
+        _finish_run(folder, prob, baseline, budget, seed, post, t0, spec.mission_names)
     mpi.barrier()
     return 0
 
 
+def _write_run_xdsm(folder: Path, missions: tuple[str, ...]) -> None:
+    """Write ``xdsm.tex``/``xdsm.tikz`` (and ``xdsm.pdf`` where LaTeX is) of the problem."""
+    from daimyo_mdao.problems.tailsitter_architecture import architecture_for
+    from daimyo_mdao.xdsm import write_xdsm
+
+    try:
+        write_xdsm(architecture_for(missions), folder, name="xdsm", build=None)
+    except Exception as exc:  # noqa: BLE001 -- a broken LaTeX install must not stop the run
+        _progress(f"XDSM not written ({exc})")
+
+
 def _finish_run(folder: Path, prob: om.Problem, baseline: dict[str, Any], budget: Budget,
-                seed: int, post: Callable | None, t0: float) -> None:
+                seed: int, post: Callable | None, t0: float,
+                missions: tuple[str, ...] = ()) -> None:
     """Write summary.json and the plots of a finished run (rank 0 only under MPI)."""
     summary = summarize(folder, wall_time_s=time.perf_counter() - t0)
+    summary["missions"] = list(missions)
     summary["baseline"] = baseline
     summary["stop_reason"] = getattr(prob.driver, "stop_reason", "")
     if post is not None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -13,14 +13,16 @@ import numpy as np
 from daimyo_mdao.cli.common import (
     add_design_option,
     add_json_option,
+    add_problem_option,
+    budget_of,
     print_json,
+    problem_of,
     progress,
     writable_dir,
 )
 from daimyo_mdao.errors import BadInputError
 
 #: Choices of ``--mission``.
-MISSION_CHOICES = ("cruise", "turn", "takeoff", "landing", "all")
 
 #: Columns of ``DIR/<mission>.csv`` (DESIGN.md "Trajectory files").
 CSV_COLUMNS = (
@@ -38,9 +40,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "trajectory optimisation of each mission with the low-fidelity model.",
     )
     add_design_option(p)
+    add_problem_option(p)
     add_json_option(p)
-    p.add_argument("--mission", default="all", choices=MISSION_CHOICES,
-                   help="mission to solve (default: all)")
+    p.add_argument("--mission", default="all", metavar="NAME|all",
+                   help="mission to solve: one of the problem's (the paper's: cruise, turn, "
+                        "takeoff, landing) or all (default)")
+    p.add_argument("--budget", default="paper", metavar="quick|paper|tiny|problem|FILE",
+                   help="settings of the aero block and the reference grid (default paper)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the aero DoE (default 0)")
     p.add_argument("--save", metavar="DIR", default=None,
                    help="write DIR/<mission>.csv (t, state, inputs; SI, rad)")
     p.add_argument("--plot", metavar="FILE", default=None,
@@ -69,7 +76,7 @@ def load_lf_coefficients(path: str | Path):
     BadInputError
         Unreadable, not JSON, not an object, missing, unknown or non-physical values.
     """
-    from daimyo_mdao.components.flatness import LFCoefficients
+    from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
 
     p = Path(path)
     try:
@@ -99,9 +106,8 @@ def _check_plot_path(path: str) -> Path:
     return p
 
 
-def mission_record(sol) -> dict[str, Any]:
-    """JSON record of one solved mission (DESIGN.md ``trajectory`` keys)."""
-    ref = sol.reference
+def mission_record(ref) -> dict[str, Any]:
+    """JSON record of one reference trajectory (DESIGN.md ``trajectory`` keys)."""
     xi0, xi1 = ref.xi[0], ref.xi[-1]
     return {
         "T": ref.T,
@@ -123,108 +129,57 @@ def write_csv(ref, path: Path) -> None:
                fmt="%.10g")
 
 
-def plot_references(refs: list, path: Path) -> Path:
-    """Figure of position, attitude, body rates and inputs per mission with the limits.
-
-    Parameters
-    ----------
-    refs : list of ReferenceTrajectory
-        One column per mission.
-    path : Path
-        Output file; the suffix selects the format (``.png`` when none).
-
-    Returns
-    -------
-    Path
-        The written file.
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from daimyo_mdao.components.missions import DELTA_MAX, T_MAX, T_MIN
-
-    if not path.suffix:
-        path = path.with_suffix(".png")
-    ncol = len(refs)
-    fig = Figure(figsize=(3.6 * ncol + 0.6, 11.0), layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(5, ncol, squeeze=False, sharex="col")
-    deg = 180.0 / math.pi
-    for j, ref in enumerate(refs):
-        t = ref.t
-        ax = axes[:, j]
-        for k, lab in enumerate(("x", "y", "z")):
-            ax[0].plot(t, ref.xi[:, k], label=lab)
-        for k, lab in enumerate(("psi", "phi", "theta")):
-            ax[1].plot(t, ref.xi[:, 3 + k] * deg, label=lab)
-        for k, lab in enumerate(("omega_x", "omega_y", "omega_z")):
-            ax[2].plot(t, ref.xi[:, 9 + k] * deg, label=lab)
-        ax[3].plot(t, ref.u[:, 0], label="T1 (left)")
-        ax[3].plot(t, ref.u[:, 1], "--", label="T2 (right)")
-        for lim in (T_MIN, T_MAX):
-            ax[3].axhline(lim, color="k", lw=0.8, ls=":")
-        ax[4].plot(t, ref.u[:, 2] * deg, label="delta1 (right)")
-        ax[4].plot(t, ref.u[:, 3] * deg, "--", label="delta2 (left)")
-        for lim in (-DELTA_MAX, DELTA_MAX):
-            ax[4].axhline(lim * deg, color="k", lw=0.8, ls=":")
-        ax[0].set_title(f"{ref.mission}  (T = {ref.T:.2f} s, "
-                        f"{ref.thrust_integral:.1f} N s)", fontsize=10)
-        ax[4].set_xlabel("t [s]")
-        if j == 0:
-            for a, lab in zip(ax, ("position [m]", "attitude [deg]", "body rates [deg/s]",
-                                   "thrust [N]", "elevons [deg]")):
-                a.set_ylabel(lab)
-        for a in ax:
-            a.grid(True, lw=0.3)
-        if j == ncol - 1:
-            for a in ax:
-                a.legend(fontsize=7, loc="best")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    return path
-
-
 def run(args: argparse.Namespace) -> int:
     """Execute the subcommand."""
     from daimyo_mdao.components.design import load_design
-    from daimyo_mdao.components.flat_ocp import lf_coefficients_for_design, solve_mission_full
-    from daimyo_mdao.components.missions import MISSION_NAMES
+    from daimyo_mdao.components.trajectory.solve import solve_mission_full
+    from daimyo_mdao.problems.evaluation import Evaluator
 
     # validate everything before any work or any file is written
+    problem = problem_of(args)
+    if args.mission != "all" and args.mission not in problem.mission_names:
+        sys.stderr.write(f"error: argument --mission: invalid choice: {args.mission!r} "
+                         f"(choose from {', '.join(problem.mission_names)}, all)\n")
+        raise SystemExit(2)
+    names = problem.mission_names if args.mission == "all" else (args.mission,)
+    problem = problem.with_missions(names)
     if args.lf_coefficients is not None:
         coeffs = load_lf_coefficients(args.lf_coefficients)
         source = f"file {args.lf_coefficients}"
     else:
-        design = load_design(args.design)
-        coeffs = None
-        source = f"design {args.design} (geometry and AVL aero blocks)"
+        design = load_design(args.design, variables=problem.variable_map)
+        budget = budget_of(args.budget, problem)
+        source = f"design {args.design} (geometry and AVL aero blocks, budget {budget.name})"
     plot_path = _check_plot_path(args.plot) if args.plot is not None else None
     out_dir = writable_dir(args.save) if args.save is not None else None  # last: creates it
-    names = MISSION_NAMES if args.mission == "all" else (args.mission,)
 
-    if coeffs is None:
-        progress(f"trajectory: low-fidelity coefficients of {source} ...")
-        coeffs = lf_coefficients_for_design(design)
-    sols = []
-    for name in names:
-        progress(f"trajectory: {name} ...")
-        sol = solve_mission_full(name, coeffs, raise_on_failure=False)
-        progress(f"trajectory: {name}: T = {sol.reference.T:.3f} s, thrust integral "
-                 f"{sol.reference.thrust_integral:.3f} N s, "
-                 f"{'feasible' if sol.reference.feasible else 'INFEASIBLE: ' + sol.message}, "
-                 f"{sol.reference.solve_time_s:.2f} s")
-        sols.append(sol)
+    progress(f"trajectory: {', '.join(names)} of {source} ...")
+    if args.lf_coefficients is not None:
+        refs = [solve_mission_full(m, coeffs, raise_on_failure=False,
+                                   limits=problem.limits).reference for m in problem.missions]
+    else:
+        ev = Evaluator(problem, budget, args.seed, through="trajectory").evaluate(design)
+        if not ev.success:
+            progress(f"trajectory: {ev.stage} failed: {ev.error}")
+            if args.json:
+                print_json({"missions": {}, "stage": ev.stage, "error": ev.error})
+            return 1
+        refs, coeffs = ev.references, ev.coefficients
+    for r in refs:
+        progress(f"trajectory: {r.mission}: T = {r.T:.3f} s, thrust integral "
+                 f"{r.thrust_integral:.3f} N s, {'feasible' if r.feasible else 'INFEASIBLE'}, "
+                 f"{r.solve_time_s:.2f} s")
     if out_dir is not None:
-        for sol in sols:
-            write_csv(sol.reference, out_dir / f"{sol.reference.mission}.csv")
-        progress(f"trajectory: wrote {len(sols)} CSV file(s) to {out_dir}")
+        for r in refs:
+            write_csv(r, out_dir / f"{r.mission}.csv")
+        progress(f"trajectory: wrote {len(refs)} CSV file(s) to {out_dir}")
     if plot_path is not None:
-        written = plot_references([s.reference for s in sols], plot_path)
+        from daimyo_mdao.problems.figures import plot_references
+
+        written = plot_references(refs, plot_path, problem.limits)
         progress(f"trajectory: wrote {written}")
-    record = {
-        "missions": {s.reference.mission: mission_record(s) for s in sols},
-        "lf_coefficients": coeffs.to_dict(),
-    }
+    record = {"missions": {r.mission: mission_record(r) for r in refs},
+              "lf_coefficients": coeffs.to_dict()}
     if args.json:
         print_json(record)
     else:
@@ -232,9 +187,8 @@ def run(args: argparse.Namespace) -> int:
         hdr = f"  {'mission':<8} {'T [s]':>7} {'speed in/out [m/s]':>19} " \
               f"{'thrust int. [N s]':>17} {'objective':>10} {'feasible':>8} {'time [s]':>8}"
         print(hdr)
-        for s in sols:
-            r = s.reference
+        for r in refs:
             sp = f"{np.linalg.norm(r.xi[0, 6:9]):.2f}/{np.linalg.norm(r.xi[-1, 6:9]):.2f}"
             print(f"  {r.mission:<8} {r.T:>7.3f} {sp:>19} {r.thrust_integral:>17.3f} "
                   f"{r.objective:>10.3e} {str(bool(r.feasible)):>8} {r.solve_time_s:>8.2f}")
-    return 0 if all(s.reference.feasible for s in sols) else 1
+    return 0 if all(r.feasible for r in refs) else 1

@@ -4,23 +4,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from daimyo_mdao.components.controller import (
+from daimyo_mdao.components.constants import PAPER_LIMITS
+from daimyo_mdao.components.design import GAIN_NAMES, preset_gains
+from daimyo_mdao.components.flight.controller import (
     GAIN_LOWER,
     GAIN_UPPER,
     CascadedController,
     ControllerSettings,
     gains_array,
 )
-from daimyo_mdao.components.design import GAIN_NAMES, preset_gains
-from daimyo_mdao.components.emulator import (
-    U_LOWER,
-    U_UPPER,
-    Airframe,
-    Disturbances,
-    Emulator,
-    LFAeroModel,
-)
-from daimyo_mdao.components.flatness import LFCoefficients
+from daimyo_mdao.components.flight.disturbances import Disturbances
+from daimyo_mdao.components.flight.emulator import Emulator
+from daimyo_mdao.components.flight.emulator_types import Airframe
+from daimyo_mdao.components.flight.plant import LFAeroModel
+from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
 from daimyo_mdao.errors import BadInputError
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -86,7 +83,7 @@ def test_commands_are_saturated_and_zero_gains_do_not_fly():
     ok = lf_emulator(d).fly([accelerating_turn(C)], STIFF_GAINS, n_samples=4, seed=0, record=True)
     assert ok.all_success
     u = ok.u[0]
-    assert np.all(u >= U_LOWER - 1e-12) and np.all(u <= U_UPPER + 1e-12)
+    assert np.all(u >= PAPER_LIMITS.lower - 1e-12) and np.all(u <= PAPER_LIMITS.upper + 1e-12)
 
 
 def test_controller_is_vectorised_over_gain_sets():
@@ -103,7 +100,7 @@ def test_controller_is_vectorised_over_gain_sets():
 @pytest.mark.slow
 @pytest.mark.parametrize("gains", [PAPER_GAINS, STIFF_GAINS], ids=["paper", "stiff"])
 def test_low_fidelity_closed_loop_tracks_the_optimised_missions(gains):
-    from daimyo_mdao.components.flat_ocp import solve_mission
+    from daimyo_mdao.components.trajectory.solve import solve_mission
 
     refs = [solve_mission(m, C) for m in ("cruise", "turn", "takeoff", "landing")]
     res = lf_emulator().fly(refs, gains)

@@ -14,25 +14,28 @@ from daimyo_mdao.components.attitude import (
     rotation_angle,
     rotation_error,
 )
-from daimyo_mdao.components.controller import CascadedController, gains_array
+from daimyo_mdao.components.constants import G
 from daimyo_mdao.components.design import preset_gains
-from daimyo_mdao.components.emulator import (
+from daimyo_mdao.components.flight.controller import CascadedController, gains_array
+from daimyo_mdao.components.flight.disturbances import Disturbances, DisturbanceSamples
+from daimyo_mdao.components.flight.emulator import Emulator
+from daimyo_mdao.components.flight.emulator_types import (
     Airframe,
     CrashBounds,
-    Disturbances,
-    DisturbanceSamples,
-    Emulator,
     EmulatorSettings,
-    FlatReference,
-    G,
-    LFAeroModel,
-    OpenLoopController,
-    hermite_reference,
 )
-from daimyo_mdao.components.flatness import LFCoefficients, lf_force_torque, rotation_matrix
+from daimyo_mdao.components.flight.plant import LFAeroModel
+from daimyo_mdao.components.trajectory.analytic import hermite_reference
+from daimyo_mdao.components.trajectory.lf_model import (
+    LFCoefficients,
+    lf_force_torque,
+    rotation_matrix,
+)
+from daimyo_mdao.components.trajectory.reference import ReferenceTrajectory
 from daimyo_mdao.errors import BadInputError
 
 sys.path.insert(0, str(Path(__file__).parent))
+from emulator_baselines import OpenLoopController, SolveIVPEmulator  # noqa: E402
 from emulator_refs import accelerating_turn, climbing_weave  # noqa: E402
 
 C = LFCoefficients.from_paper("baseline")
@@ -76,7 +79,7 @@ def hover_reference(T=1.0, z=10.0, thrust=0.0, n=51):
     u = np.zeros((n, 4))
     u[:, :2] = 0.5 * thrust
     zeros = np.zeros((n, 3))
-    return FlatReference("hover", t, xi, u, zeros, zeros, float(T), float(thrust * T))
+    return ReferenceTrajectory("hover", t, xi, u, zeros, zeros, float(T), float(thrust * T))
 
 
 def trim_cruise(V=27.0, T=2.0, n=101):
@@ -94,11 +97,11 @@ def trim_cruise(V=27.0, T=2.0, n=101):
     u = np.zeros((n, 4))
     u[:, :2] = 0.5 * thrust
     zeros = np.zeros((n, 3))
-    return FlatReference("cruise", t, xi, u, zeros, zeros, float(T), float(thrust * T))
+    return ReferenceTrajectory("cruise", t, xi, u, zeros, zeros, float(T), float(thrust * T))
 
 
-def lf_emulator(disturbances=None, controller=None, **kw):
-    return Emulator(LFAeroModel(C), Airframe.from_lf(C), controller or CascadedController(C),
+def lf_emulator(disturbances=None, controller=None, emulator=Emulator, **kw):
+    return emulator(LFAeroModel(C), Airframe.from_lf(C), controller or CascadedController(C),
                     Disturbances.none() if disturbances is None else disturbances, **kw)
 
 
@@ -367,7 +370,7 @@ def test_bad_inputs():
 # ------------------------------------------------------------------------- HF plug-in
 def _synthetic_surrogates(seed=0, n_train=40):
     """AeroSurrogates of random smooth coefficient fields (no AVL run needed)."""
-    from daimyo_mdao.components.aero_avl import AeroSurrogates
+    from daimyo_mdao.components.aero.surrogates import AeroSurrogates
     from daimyo_mdao.surrogates.kriging import KrigingArrays
 
     rng = np.random.default_rng(seed)
@@ -386,8 +389,8 @@ def _synthetic_surrogates(seed=0, n_train=40):
 
 
 def test_fast_surrogate_model_equals_hf_force_torque():
-    from daimyo_mdao.components.aero_avl import hf_force_torque
-    from daimyo_mdao.components.surrogate_aero import KrigingAeroModel
+    from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
+    from daimyo_mdao.components.aero.surrogates import hf_force_torque
 
     surr = _synthetic_surrogates()
     fast = KrigingAeroModel(surr)
@@ -404,7 +407,7 @@ def test_fast_surrogate_model_equals_hf_force_torque():
 
 
 def test_hf_surrogates_plug_into_the_emulator():
-    from daimyo_mdao.components.surrogate_aero import KrigingAeroModel
+    from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
 
     surr = _synthetic_surrogates()
     ref = hermite_reference([0, 0, 100], [20, 0, 0], [40, 0, 100], [20, 0, 0], 2.0, C)
@@ -418,8 +421,9 @@ def test_hf_surrogates_plug_into_the_emulator():
 def test_rk4_agrees_with_an_adaptive_reference_integrator():
     ref = climbing_weave(C, T=1.0)
     out = {}
-    for integ in ("rk4", "scipy"):
-        em = lf_emulator(Disturbances(), settings=EmulatorSettings(integrator=integ, rtol=1e-9))
+    for integ, em in (("rk4", lf_emulator(Disturbances())),
+                      ("scipy", lf_emulator(Disturbances(), emulator=SolveIVPEmulator,
+                                            rtol=1e-9))):
         out[integ] = em.fly([ref], STIFF_GAINS, n_samples=1, seed=2, record=True)
     assert out["rk4"].thrust_integral[0, 0, 0] == pytest.approx(
         out["scipy"].thrust_integral[0, 0, 0], rel=1e-5)

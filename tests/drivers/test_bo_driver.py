@@ -8,7 +8,7 @@ import openmdao.api as om
 import pytest
 
 from daimyo_mdao.drivers import BOSettings, DaimyoBODriver
-from daimyo_mdao.surrogates.acquisition import hypervolume
+from daimyo_mdao.pareto import hypervolume
 
 BRANIN_MIN = 0.397887357729738  # Branin's global minimum (three minimisers)
 ZDT1_HV = 0.1 + 2.0 / 3.0 + 0.11  # true front, reference point (1.1, 1.1)
@@ -341,7 +341,7 @@ def test_failed_run_reports_failure_and_writes_nothing_to_stdout(capfd):
 
 
 def test_inner_tuner_in_a_nested_subproblem(capfd):
-    nesting = pytest.importorskip("daimyo_mdao.nesting")
+    from daimyo_mdao import nesting
 
     def inner_factory():
         inner = om.Problem()

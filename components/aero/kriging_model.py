@@ -1,0 +1,224 @@
+"""Fast evaluation of the high-fidelity aerodynamic surrogates inside the emulator.
+
+:func:`~daimyo_mdao.components.aero.surrogates.hf_force_torque` evaluates the six
+kriging models of AVL's coefficients through the generic
+:func:`~daimyo_mdao.surrogates.kriging.predict_many`, which forms every
+difference ``x - x_i`` of the ``n`` states and the ``n_train`` training points
+(``n x n_train x d`` numbers) before weighting them. Inside the closed-loop
+simulation that is called eight times per control period for every flight, so
+:class:`KrigingAeroModel` evaluates the same closed form with the squared
+distances expanded,
+
+    sum_d theta_d (x_d - x_id)^2 = sum_d theta_d x_d^2 - 2 sum_d theta_d x_d x_id
+                                   + sum_d theta_d x_id^2,
+
+so that the cross term of all six models is one matrix product
+``(6 n_train x d) @ (d x n)`` and the last term is precomputed. The result is the
+same prediction (``tests/components/test_emulator.py`` checks it against
+``hf_force_torque`` to 1e-9 relative), in the emulator's component-first layout.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["KrigingAeroModel", "LinearizedKrigingAero"]
+
+
+class KrigingAeroModel:
+    """The HF surrogates as an emulator aerodynamic model (fast path of ``hf_force_torque``).
+
+    Parameters
+    ----------
+    surrogates : AeroSurrogates
+        The design's surrogates (``aero_avl.AeroSurrogates``): six models of
+        the body-axis coefficients ``CX CY CZ Cl Cm Cn`` (DESIGN.md axes) over
+        the features ``v/|v|, (delta1 + delta2) / 2, (delta1 - delta2) / 2, p b/2V, q c/2V,
+        r b/2V`` (``avl_model.FEATURE_NAMES``).
+    rho : float
+        Air density [kg/m^3].
+    """
+
+    def __init__(self, surrogates: Any, rho: float = 1.225):
+        self.surrogates = surrogates
+        self.rho = float(rho)
+        models = surrogates.models
+        self._S, self._b, self._c = float(surrogates.S), float(surrogates.b), float(surrogates.c)
+        xt = np.stack([m.x_train for m in models])            # (k, n_t, d)
+        self._xt_t = np.ascontiguousarray(np.transpose(xt, (0, 2, 1)))   # (k, d, n_t)
+        self._k, self._nt, self._d = xt.shape
+        self._off = np.stack([m.x_offset for m in models])    # (k, d)
+        self._scale = np.stack([m.x_scale for m in models])
+        self._shared = bool(np.allclose(self._off, self._off[0])
+                            and np.allclose(self._scale, self._scale[0]))
+        theta = np.stack([m.theta for m in models])            # (k, d)
+        self._theta = theta
+        self._w = np.ascontiguousarray((theta[:, None, :] * xt).reshape(-1, self._d))
+        self._c2 = np.sum(theta[:, None, :] * xt * xt, axis=2)  # (k, n_t)
+        self._gamma = np.stack([m.gamma for m in models])[:, None, :]   # (k, 1, n_t)
+        self._beta = np.stack([m.beta for m in models])        # (k, p)
+        self._linear = models[0].trend == "linear"
+        self._y_off = np.array([m.y_offset for m in models])[:, None]
+        self._y_scale = np.array([m.y_scale for m in models])[:, None]
+
+    #: Flights per block of the kernel evaluation (keeps the 6 x n_train x block array in cache).
+    block = 128
+
+    def coefficients_rows(self, features: np.ndarray) -> np.ndarray:
+        """Coefficients ``(6, n)`` at features ``(d, n)``."""
+        n = features.shape[1]
+        if n <= self.block:
+            return self._coefficients(features)
+        out = np.empty((self._k, n))
+        for j in range(0, n, self.block):
+            out[:, j:j + self.block] = self._coefficients(features[:, j:j + self.block])
+        return out
+
+    def _coefficients(self, features: np.ndarray) -> np.ndarray:
+        k, nt, n = self._k, self._nt, features.shape[1]
+        if self._shared:
+            xn = (features - self._off[0][:, None]) / self._scale[0][:, None]   # (d, n)
+            cross = (self._w @ xn).reshape(k, nt, n)
+            a = self._theta @ (xn * xn)                                        # (k, n)
+            basis = xn
+        else:
+            xn_k = (features[None] - self._off[:, :, None]) / self._scale[:, :, None]
+            w = self._w.reshape(k, nt, self._d)
+            cross = np.matmul(w, xn_k)
+            a = np.einsum("kd,kdn->kn", self._theta, xn_k * xn_k)
+            basis = None
+        arg = 2.0 * cross
+        arg -= a[:, None, :]
+        arg -= self._c2[:, :, None]
+        np.exp(arg, out=arg)
+        y = np.matmul(self._gamma, arg)[:, 0, :]                               # (k, n)
+        y += self._beta[:, :1]
+        if self._linear:
+            if basis is not None:
+                y += self._beta[:, 1:] @ basis
+            else:
+                y += np.einsum("kd,kdn->kn", self._beta[:, 1:], xn_k)
+        return self._y_off + self._y_scale * y
+
+    def features_rows(self, v_local: np.ndarray, omega_local: np.ndarray,
+                      delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Surrogate features ``(8, n)`` and airspeed ``(n,)`` of local states in rows."""
+        vx, vy, vz = v_local[0], v_local[1], v_local[2]
+        speed = np.sqrt(vx * vx + vy * vy + vz * vz)
+        moving = speed > 1e-12
+        safe = np.where(moving, speed, 1.0)
+        inv = 1.0 / safe
+        feat = np.empty((8, vx.size))
+        feat[0] = np.where(moving, vx * inv, 1.0)
+        feat[1] = vy * inv
+        feat[2] = vz * inv
+        feat[3] = 0.5 * (delta[0] + delta[1])
+        feat[4] = 0.5 * (delta[0] - delta[1])
+        half = 0.5 * inv
+        feat[5] = omega_local[0] * (self._b * half)
+        feat[6] = omega_local[1] * (self._c * half)
+        feat[7] = omega_local[2] * (self._b * half)
+        return feat, speed
+
+    def loads_rows(self, coef: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Force and moment ``(3, n)`` of coefficients ``(6, n)`` at airspeed ``(n,)``."""
+        qs = (0.5 * self.rho * self._S) * speed * speed
+        f = coef[0:3] * qs
+        tau = coef[3:6] * qs
+        tau[0] *= self._b
+        tau[1] *= self._c
+        tau[2] *= self._b
+        return f, tau
+
+    def force_torque_rows(self, v_local: np.ndarray, omega_local: np.ndarray,
+                          delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Aerodynamic force and moment ``(3, n)`` from rows ``(3, n)``, ``(3, n)``, ``(2, n)``."""
+        feat, speed = self.features_rows(v_local, omega_local, delta)
+        return self.loads_rows(self.coefficients_rows(feat), speed)
+
+    # ------------------------------------------------------------ once per control period
+    def coefficients_and_jacobian(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Coefficients ``(6, n)`` and their exact derivatives ``(6, 8, n)`` by the features.
+
+        The kriging mean is ``y = y_off + y_scale (beta . basis(xn) + sum_i gamma_i k_i)``
+        with ``k_i = exp(-sum_d theta_d (xn_d - xt_id)^2)`` and ``xn = (x - off) / scale``,
+        so ``dy/dx_d = y_scale / scale_d (beta_d - 2 theta_d (xn_d sum_i gamma_i k_i -
+        sum_i gamma_i k_i xt_id))``: one more matrix product than the prediction.
+        """
+        out_c = np.empty((self._k, features.shape[1]))
+        out_j = np.empty((self._k, self._d, features.shape[1]))
+        for j in range(0, features.shape[1], self.block):
+            sl = slice(j, j + self.block)
+            out_c[:, sl], out_j[:, :, sl] = self._coefficients_and_jacobian(features[:, sl])
+        return out_c, out_j
+
+    def _coefficients_and_jacobian(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        k, nt, d = self._k, self._nt, self._d
+        xn_k = (features[None] - self._off[:, :, None]) / self._scale[:, :, None]   # (k, d, n)
+        w = self._w.reshape(k, nt, d)                              # theta * x_train
+        arg = 2.0 * np.matmul(w, xn_k)                              # (k, nt, n)
+        arg -= np.einsum("kd,kdn->kn", self._theta, xn_k * xn_k)[:, None, :]
+        arg -= self._c2[:, :, None]
+        np.exp(arg, out=arg)
+        arg *= self._gamma.reshape(k, nt, 1)                        # gamma_i k_i
+        s = arg.sum(axis=1)                                         # (k, n)
+        g = np.matmul(self._xt_t, arg)                              # (k, d, n)
+        y = s + self._beta[:, :1]
+        jac = -2.0 * self._theta[:, :, None] * (xn_k * s[:, None, :] - g)
+        if self._linear:
+            y += np.einsum("kd,kdn->kn", self._beta[:, 1:], xn_k)
+            jac += self._beta[:, 1:, None]
+        jac *= (self._y_scale[:, :, None] / self._scale[:, :, None])
+        return self._y_off + self._y_scale * y, jac
+
+    def linearized(self, v_local: np.ndarray, omega_local: np.ndarray,
+                   delta: np.ndarray) -> "LinearizedKrigingAero":
+        """Return the surrogates linearised in their features at these states (one period).
+
+        Within a 10 ms period the features move little; the first-order expansion
+        about the period's start replaces the eight kriging evaluations of the RK4
+        stages by one evaluation with its gradient (see :class:`LinearizedKrigingAero`).
+        """
+        feat, _ = self.features_rows(v_local, omega_local, delta)
+        coef, jac = self.coefficients_and_jacobian(feat)
+        return LinearizedKrigingAero(self, feat, coef, jac)
+
+    def force_torque(self, v_local: np.ndarray, omega_local: np.ndarray,
+                     delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Emulator interface in ``(n, 3)`` layout (see ``emulator.AeroModel``)."""
+        f, tau = self.force_torque_rows(np.asarray(v_local, float).T,
+                                        np.asarray(omega_local, float).T,
+                                        np.asarray(delta, float).T)
+        return f.T, tau.T
+
+
+class LinearizedKrigingAero:
+    """The HF surrogates to first order about one control period's starting states.
+
+    The coefficients are ``C0 + J (f - f0)`` in the surrogate features ``f`` (flow
+    direction, symmetric and antisymmetric elevon, normalised rates); the features
+    and the dynamic pressure stay exact at every RK4 stage. The neglected term is
+    second order in the features' change over the period.
+
+    Parameters
+    ----------
+    model : KrigingAeroModel
+        The surrogates.
+    features, coefficients, jacobian : ndarray
+        ``f0 (8, n)``, ``C0 (6, n)`` and ``dC/df (6, 8, n)`` at the period's start.
+    """
+
+    def __init__(self, model: KrigingAeroModel, features: np.ndarray, coefficients: np.ndarray,
+                 jacobian: np.ndarray):
+        self.model = model
+        self.f0, self.c0, self.jac = features, coefficients, jacobian
+
+    def force_torque_rows(self, v_local: np.ndarray, omega_local: np.ndarray,
+                          delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Aerodynamic force and moment ``(3, n)``, as ``KrigingAeroModel.force_torque_rows``."""
+        feat, speed = self.model.features_rows(v_local, omega_local, delta)
+        feat -= self.f0
+        coef = self.c0 + np.einsum("kdn,dn->kn", self.jac, feat)
+        return self.model.loads_rows(coef, speed)
