@@ -109,7 +109,7 @@ def test_plot_pareto_draws_the_modules_front_when_none_is_given(tmp_path, monkey
     from daimyo_mdao import plots
 
     figs = []
-    monkeypatch.setattr(plots, "_save", lambda fig, path: figs.append(fig) or [])
+    monkeypatch.setattr(plots, "save_figure", lambda fig, path: figs.append(fig) or [])
     mean = np.array([1.0, 2.0, 3.0, 0.5, np.nan])
     var = np.array([3.0, 1.0, 2.0, 0.1, 0.0])
     ok = np.array([True, True, True, False, False])  # the failed (0.5, 0.1) is no Pareto design
