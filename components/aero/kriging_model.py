@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["KrigingAeroModel", "LinearizedKrigingAero"]
+__all__ = ["KrigingAeroModel"]
 
 
 class KrigingAeroModel:
@@ -47,7 +47,6 @@ class KrigingAeroModel:
         models = surrogates.models
         self._S, self._b, self._c = float(surrogates.S), float(surrogates.b), float(surrogates.c)
         xt = np.stack([m.x_train for m in models])            # (k, n_t, d)
-        self._xt_t = np.ascontiguousarray(np.transpose(xt, (0, 2, 1)))   # (k, d, n_t)
         self._k, self._nt, self._d = xt.shape
         self._off = np.stack([m.x_offset for m in models])    # (k, d)
         self._scale = np.stack([m.x_scale for m in models])
@@ -138,53 +137,6 @@ class KrigingAeroModel:
         feat, speed = self.features_rows(v_local, omega_local, delta)
         return self.loads_rows(self.coefficients_rows(feat), speed)
 
-    # ------------------------------------------------------------ once per control period
-    def coefficients_and_jacobian(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Coefficients ``(6, n)`` and their exact derivatives ``(6, 8, n)`` by the features.
-
-        The kriging mean is ``y = y_off + y_scale (beta . basis(xn) + sum_i gamma_i k_i)``
-        with ``k_i = exp(-sum_d theta_d (xn_d - xt_id)^2)`` and ``xn = (x - off) / scale``,
-        so ``dy/dx_d = y_scale / scale_d (beta_d - 2 theta_d (xn_d sum_i gamma_i k_i -
-        sum_i gamma_i k_i xt_id))``: one more matrix product than the prediction.
-        """
-        out_c = np.empty((self._k, features.shape[1]))
-        out_j = np.empty((self._k, self._d, features.shape[1]))
-        for j in range(0, features.shape[1], self.block):
-            sl = slice(j, j + self.block)
-            out_c[:, sl], out_j[:, :, sl] = self._coefficients_and_jacobian(features[:, sl])
-        return out_c, out_j
-
-    def _coefficients_and_jacobian(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        k, nt, d = self._k, self._nt, self._d
-        xn_k = (features[None] - self._off[:, :, None]) / self._scale[:, :, None]   # (k, d, n)
-        w = self._w.reshape(k, nt, d)                              # theta * x_train
-        arg = 2.0 * np.matmul(w, xn_k)                              # (k, nt, n)
-        arg -= np.einsum("kd,kdn->kn", self._theta, xn_k * xn_k)[:, None, :]
-        arg -= self._c2[:, :, None]
-        np.exp(arg, out=arg)
-        arg *= self._gamma.reshape(k, nt, 1)                        # gamma_i k_i
-        s = arg.sum(axis=1)                                         # (k, n)
-        g = np.matmul(self._xt_t, arg)                              # (k, d, n)
-        y = s + self._beta[:, :1]
-        jac = -2.0 * self._theta[:, :, None] * (xn_k * s[:, None, :] - g)
-        if self._linear:
-            y += np.einsum("kd,kdn->kn", self._beta[:, 1:], xn_k)
-            jac += self._beta[:, 1:, None]
-        jac *= (self._y_scale[:, :, None] / self._scale[:, :, None])
-        return self._y_off + self._y_scale * y, jac
-
-    def linearized(self, v_local: np.ndarray, omega_local: np.ndarray,
-                   delta: np.ndarray) -> "LinearizedKrigingAero":
-        """Return the surrogates linearised in their features at these states (one period).
-
-        Within a 10 ms period the features move little; the first-order expansion
-        about the period's start replaces the eight kriging evaluations of the RK4
-        stages by one evaluation with its gradient (see :class:`LinearizedKrigingAero`).
-        """
-        feat, _ = self.features_rows(v_local, omega_local, delta)
-        coef, jac = self.coefficients_and_jacobian(feat)
-        return LinearizedKrigingAero(self, feat, coef, jac)
-
     def force_torque(self, v_local: np.ndarray, omega_local: np.ndarray,
                      delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Emulator interface in ``(n, 3)`` layout (see ``emulator.AeroModel``)."""
@@ -193,32 +145,3 @@ class KrigingAeroModel:
                                         np.asarray(delta, float).T)
         return f.T, tau.T
 
-
-class LinearizedKrigingAero:
-    """The HF surrogates to first order about one control period's starting states.
-
-    The coefficients are ``C0 + J (f - f0)`` in the surrogate features ``f`` (flow
-    direction, symmetric and antisymmetric elevon, normalised rates); the features
-    and the dynamic pressure stay exact at every RK4 stage. The neglected term is
-    second order in the features' change over the period.
-
-    Parameters
-    ----------
-    model : KrigingAeroModel
-        The surrogates.
-    features, coefficients, jacobian : ndarray
-        ``f0 (8, n)``, ``C0 (6, n)`` and ``dC/df (6, 8, n)`` at the period's start.
-    """
-
-    def __init__(self, model: KrigingAeroModel, features: np.ndarray, coefficients: np.ndarray,
-                 jacobian: np.ndarray):
-        self.model = model
-        self.f0, self.c0, self.jac = features, coefficients, jacobian
-
-    def force_torque_rows(self, v_local: np.ndarray, omega_local: np.ndarray,
-                          delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Aerodynamic force and moment ``(3, n)``, as ``KrigingAeroModel.force_torque_rows``."""
-        feat, speed = self.model.features_rows(v_local, omega_local, delta)
-        feat -= self.f0
-        coef = self.c0 + np.einsum("kdn,dn->kn", self.jac, feat)
-        return self.model.loads_rows(coef, speed)
