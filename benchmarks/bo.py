@@ -19,8 +19,16 @@ Printed: hypervolume of the evaluated set as % of the true front's, at 30, 40, 6
 100 evaluations, and the wall time per BO iteration (mean over the run and over the
 last ten iterations, near 100 points). The machine is shared, so times are noisy.
 
+``--stop-rule``: instead, each problem is run at the driver's default stop settings
+(``stop_rule = "front"``: the acquisition below ``stop_fraction = 1e-3`` of the
+current front's hypervolume for ``stop_patience = 3`` iterations, and the front grown
+by no more over them) and with the paper's rule (1e-3 of the first iteration's
+acquisition, once), up to 200 evaluations; printed: where each stopped and the
+hypervolume reached there, in % of the true front's (the goal: no run of the default
+rule below 90 %).
+
 Run: ``python benchmarks/bo.py [--problems zdt1 zdt2 zdt3 dtlz2] [--seed S]
-[--no-ref-variant]``.
+[--no-ref-variant] [--stop-rule]``.
 """
 
 from __future__ import annotations
@@ -103,12 +111,34 @@ def ratios(y: np.ndarray, true_hv: float) -> dict[int, float]:
     return {n: 100.0 * hypervolume(y[:n], REF) / true_hv for n in BUDGETS if n <= len(y)}
 
 
-def run_daimyo(name: str, seed: int, ref_point) -> tuple[np.ndarray, float, float]:
+def benchmark_problem(name: str) -> om.Problem:
+    """Return the test function ``name`` as a two-objective OpenMDAO problem (no driver)."""
     prob = om.Problem(reports=False)
     prob.model.add_subsystem("f", BenchmarkFunctionComp(name=name), promotes=["*"])
     prob.model.add_design_var("x", lower=0.0, upper=1.0)
     prob.model.add_objective("f1")
     prob.model.add_objective("f2")
+    return prob
+
+
+def run_stop_rule(name: str, seed: int, paper: bool, max_evaluations: int = 200
+                  ) -> tuple[int, str, float]:
+    """Run to the stop rule; return evaluations, stop reason and % of the true hypervolume."""
+    prob = benchmark_problem(name)
+    extra = {"stop_rule": "first", "stop_patience": 1} if paper else {}
+    prob.driver = DaimyoBODriver(n_initial=N_INITIAL, max_evaluations=max_evaluations,
+                                 seed=seed, verbose=False, **extra)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prob.setup()
+        prob.run_driver()
+    y = prob.driver.evaluated.Y
+    pct = 100.0 * hypervolume(y, REF) / true_hypervolume(name)
+    return len(y), prob.driver.stop_reason, pct
+
+
+def run_daimyo(name: str, seed: int, ref_point) -> tuple[np.ndarray, float, float]:
+    prob = benchmark_problem(name)
     prob.driver = DaimyoBODriver(n_initial=N_INITIAL, max_evaluations=max(BUDGETS), seed=seed,
                                  stop_fraction=0.0, ref_point=ref_point)
     stamps = []
@@ -208,7 +238,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-ref-variant", action="store_true",
                         help="skip the run with the reference point given")
+    parser.add_argument("--stop-rule", action="store_true",
+                        help="where the default and the paper's stop rules end a run")
     args = parser.parse_args(argv)
+    if args.stop_rule:
+        print(f"stop rules, {N_INITIAL} Sobol points first, at most 200 evaluations, "
+              f"seed {args.seed}; hypervolume in % of the true front's")
+        print(f"{'problem':8s} {'rule':28s} {'evaluations':>11s} {'hypervolume %':>14s}  reason")
+        for name in args.problems:
+            for paper, label in ((False, "default (front, 3 iterations)"),
+                                 (True, "paper (0.1 % of first acq)")):
+                n, reason, pct = run_stop_rule(name, args.seed, paper)
+                print(f"{name:8s} {label:28s} {n:11d} {pct:14.1f}  {reason}", flush=True)
+        return
 
     header = "  ".join(f"{n:>6d}" for n in BUDGETS)
     print(f"hypervolume in % of the true front's (reference (1.1, 1.1)), "

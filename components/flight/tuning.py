@@ -242,8 +242,11 @@ def default_driver(settings: TuningSettings) -> om.Driver:
     lo, hi = np.asarray(settings.gain_lower), np.asarray(settings.gain_upper)
     warm = [g for g in settings.initial_gains
             if np.all(np.asarray(g) >= lo) and np.all(np.asarray(g) <= hi)]
+    # the paper's stop rule inside the tuning (its budget is small and fixed; the outer
+    # loop's front rule is for a front, not for one objective of 36 candidates)
     return DaimyoBODriver(n_initial=settings.n_initial, max_iterations=settings.max_iterations,
                           stop_fraction=settings.stop_fraction, seed=settings.bo_seed,
+                          stop_rule="first", stop_patience=1,
                           initial_points=[list(g) for g in warm] or None)
 
 

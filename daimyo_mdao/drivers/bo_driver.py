@@ -17,9 +17,13 @@ Appendix "Bayesian optimization") as an ``om.Driver``:
    differential evolution and an L-BFGS-B polish, never within
    ``BOSettings.min_distance`` of an evaluated or pending point; a batch by kriging
    believer (or constant liar);
-4. stop after ``max_iterations`` (paper: 200), ``max_evaluations``, or when the
-   maximum acquisition falls below ``stop_fraction`` (paper: 0.1 %) of its value at
-   the first iteration.
+4. stop after ``max_iterations`` (paper: 200), ``max_evaluations``, or when the run
+   has converged (:mod:`daimyo_mdao.drivers.stop_rule`): by default the maximum
+   acquisition stays below ``stop_fraction`` (paper: 0.1 %) of what the feasible front
+   already dominates for ``stop_patience`` iterations and the front did not grow by
+   more over them; ``stop_rule="first"`` is the paper's rule (below ``stop_fraction``
+   of the first iteration's acquisition), which ends runs early on fronts still far
+   from converged (``benchmarks/bo.py --stop-rule``).
 
 Failures. An evaluation that raises one of ``failure_exceptions`` (default
 ``om.AnalysisError``) or returns a non-finite objective or constraint is recorded with
@@ -98,6 +102,7 @@ from daimyo_mdao.drivers.records import (
 )
 from daimyo_mdao.drivers.resume import Resume
 from daimyo_mdao.drivers.settings import BOSettings
+from daimyo_mdao.drivers.stop_rule import STOP_RULES, StopRule
 from daimyo_mdao.mpi import call_on_root
 from daimyo_mdao.pareto import hypervolume, hypervolume_history, non_dominated, run_reference_point
 
@@ -162,7 +167,7 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
         self.hypervolume_history: list[float] = []
         self.hypervolume_ref_point: np.ndarray | None = None
         self.stop_reason = ""
-        self._first_log_acq: float | None = None
+        self._stop = StopRule(0.0)
         self._q = 1
 
     def _declare_options(self) -> None:
@@ -182,8 +187,15 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
         declare("batch_strategy", default="kriging_believer", values=BATCH_STRATEGIES,
                 desc="How pending proposals enter the surrogates within a batch")
         declare("stop_fraction", default=1e-3, types=(int, float), lower=0.0,
-                desc="Stop when the maximum acquisition is below this fraction of its "
-                     "first-iteration value (paper: 0.1 %); 0 disables")
+                desc="Convergence threshold of the stop rule (paper: 0.1 %, see "
+                     "stop_rule); 0 disables")
+        declare("stop_patience", default=3, types=int, lower=1,
+                desc="Consecutive iterations the stop condition must hold (front rule)")
+        declare("stop_rule", default="front", values=STOP_RULES,
+                desc="'front': acquisition below stop_fraction x the front's hypervolume "
+                     "(one objective: the spread of the values) for stop_patience "
+                     "iterations, and the front grew no more; 'first': below stop_fraction "
+                     "x the first iteration's acquisition (the paper's rule)")
         declare("seed", default=0, types=int, lower=0,
                 desc="Seed; iteration t draws from np.random.default_rng([seed, t])")
         declare("resume", default=False, types=bool,
@@ -352,13 +364,8 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
         recs = self._records
         n, n_fail = len(recs), sum(not r.success for r in recs)
         planned = max(getattr(self, "_planned_total", n), n)
-        ok = [r for r in recs if r.success and r.y is not None]
-        ys = [r.y for r in ok if self._is_feasible(r.g)]
-        ref = self._reference_point(np.array([r.y for r in ok]),
-                                    np.array([r.iteration == 0 for r in ok], dtype=bool))
-        hv = 0.0
-        if ys and ref is not None:
-            hv = hypervolume(np.array(ys), ref) * self._volume_factor()
+        hv = self._front_measure(recs, run_reference=False)
+        hv = 0.0 if hv is None else hv * self._volume_factor()
         elapsed = time.perf_counter() - getattr(self, "_run_t0", time.perf_counter())
         new = n - getattr(self, "_run_n_resumed", 0)
         text = (f"{n}/{planned} designs, {n_fail} failed, hypervolume {hv:.4g}, "
@@ -366,6 +373,23 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
         if new > 0 and planned > n:
             text += f", about {_hms(elapsed / new * (planned - n))} left at most"
         return text
+
+    def _front_measure(self, records: list[Record], run_reference: bool = True) -> float | None:
+        """Hypervolume of the feasible evaluations in ``records`` (driver-scaled).
+
+        The reference point is the run's rule (:meth:`_reference_point`) applied to
+        ``records``; with ``run_reference`` and one objective, minus the best feasible
+        value instead (what the stop rule watches). None when nothing feasible.
+        """
+        ok = [r for r in records if r.success and r.y is not None]
+        ys = np.array([r.y for r in ok if self._is_feasible(r.g)])
+        if not len(ys):
+            return None
+        if run_reference and ys.shape[1] == 1:
+            return -float(np.min(ys))
+        ref = self._reference_point(np.array([r.y for r in ok]),
+                                    np.array([r.iteration == 0 for r in ok], dtype=bool))
+        return None if ref is None else float(hypervolume(ys, ref))
 
     def _is_new_best(self, rec: Record) -> bool:
         if len(self._obj_layout) != 1 or self._obj_layout[0][1] != 1:
@@ -389,7 +413,8 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
         self._setup_spaces()
         self._check_for_missing_objective()
         self.stop_reason = ""
-        self._first_log_acq = None
+        self._stop = StopRule(self.options["stop_fraction"], self.options["stop_patience"],
+                              self.options["stop_rule"])
         self._strategy = self._proposal_strategy()
         records: list[Record] = []
         self._records = records
@@ -430,8 +455,10 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
             if len(existing) >= planned:  # resumed, complete iteration
                 first = existing[min(existing)]
                 warm = first.hyper
-                if self._first_log_acq is None and first.mode in IMPROVEMENT_MODES:
-                    self._first_log_acq = first.log_acq
+                if first.mode in IMPROVEMENT_MODES:
+                    scale = (first.hyper or {}).get("stop_scale")
+                    # replays the stop rule's counters
+                    self._stop.update(first.log_acq, scale, self._front_measure(before))
                 continue
             t0 = time.perf_counter()
             # under MPI rank 0 plans and broadcasts (an exception there is raised everywhere)
@@ -439,15 +466,11 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
             with blas_limit(self.options["settings"].blas_threads):
                 plan = call_on_root(comm, self._plan, t, before, warm, planned)
             lead = float(plan.log_acq[0])
-            if plan.mode in IMPROVEMENT_MODES:
-                if self._first_log_acq is None:
-                    self._first_log_acq = lead
-                elif (self.options["stop_fraction"] > 0.0 and lead < self._first_log_acq
-                      + math.log(self.options["stop_fraction"])):
-                    self.stop_reason = "acquisition below stop_fraction"
-                    self._log(f"it {t}: stop, log acquisition {lead:.3g} below "
-                              f"{self._first_log_acq:.3g} + log({self.options['stop_fraction']})")
-                    break
+            if plan.mode in IMPROVEMENT_MODES and self._stop.update(
+                    lead, plan.scale, self._front_measure(before)):
+                self.stop_reason = "acquisition below stop_fraction"
+                self._log(f"it {t}: stop, {self._stop.describe()}")
+                break
             self._log(f"it {t}: {plan.mode}, log acquisition {lead:.4g}, "
                       f"planned in {time.perf_counter() - t0:.2f} s")
             self._evaluate_tasks([Task(plan.points[j], t, j, plan.mode, plan.hyper,

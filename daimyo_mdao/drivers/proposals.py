@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import abc
 import contextlib
+import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -83,12 +84,19 @@ class Plan:
         JSON-serialisable state recorded with every case of the iteration and given
         back as :attr:`ProposalContext.warm` at the next one (the surrogates'
         hyperparameters for :class:`SurrogateProposal`).
+    scale : float or None
+        What the stop rule measures the acquisition against (same units): for
+        ``"hei"`` the hypervolume the feasible front already dominates (with the
+        acquisition's reference point). None (``"ei"``, or a custom strategy that
+        does not say): the first iteration's acquisition is the scale
+        (:mod:`daimyo_mdao.drivers.stop_rule`).
     """
 
     points: np.ndarray
     log_acq: np.ndarray
     mode: str
     hyper: dict[str, Any] | None
+    scale: float | None = None
 
 
 @dataclass(frozen=True)
@@ -150,6 +158,16 @@ class ProposalStrategy(abc.ABC):
         Plan
             ``n`` unit-cube points and what to record with them.
         """
+
+
+def _stop_scale(mode: str, y_feasible: np.ndarray, ref: np.ndarray | None) -> float | None:
+    """Return :attr:`Plan.scale`: the hypervolume the feasible front dominates (``hei``)."""
+    from daimyo_mdao.pareto import hypervolume
+
+    if mode != "hei" or ref is None or len(y_feasible) == 0:
+        return None
+    value = float(hypervolume(y_feasible, np.asarray(ref, float)))
+    return value if math.isfinite(value) and value > 0.0 else None
 
 
 def check_callable(name: str, value: Any) -> None:
@@ -292,7 +310,10 @@ class SurrogateProposal(ProposalStrategy):
             if j + 1 < n:
                 obj_models, con_models, feas_u = self._believe(x, obj_models, con_models,
                                                                feas_u, context)
-        return Plan(np.array(points), np.array(values), mode, hyper)
+        scale = _stop_scale(mode, y_ok[feas], ref)
+        if scale is not None:
+            hyper["stop_scale"] = scale  # recorded: a resumed run replays the stop rule
+        return Plan(np.array(points), np.array(values), mode, hyper, scale)
 
     def _distinct(self, res: Any, taken: np.ndarray, rng: np.random.Generator,
                   dim: int) -> np.ndarray:
