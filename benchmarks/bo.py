@@ -21,14 +21,15 @@ last ten iterations, near 100 points). The machine is shared, so times are noisy
 
 ``--stop-rule``: instead, each problem is run at the driver's default stop settings
 (``stop_rule = "front"``: the acquisition below ``stop_fraction = 1e-3`` of the
-current front's hypervolume for ``stop_patience = 3`` iterations, and the front grown
+current front's hypervolume for ``stop_patience = 5`` iterations, and the front grown
 by no more over them) and with the paper's rule (1e-3 of the first iteration's
-acquisition, once), up to 200 evaluations; printed: where each stopped and the
+acquisition, once), the driver's ``11 d - 5`` Sobol points first, up to 200
+evaluations (``--n-var``: the dimension, default 6); printed: where each stopped and the
 hypervolume reached there, in % of the true front's (the goal: no run of the default
 rule below 90 %).
 
 Run: ``python benchmarks/bo.py [--problems zdt1 zdt2 zdt3 dtlz2] [--seed S]
-[--no-ref-variant] [--stop-rule]``.
+[--no-ref-variant] [--stop-rule [--n-var N]]``.
 """
 
 from __future__ import annotations
@@ -92,12 +93,14 @@ class BenchmarkFunctionComp(om.ExplicitComponent):
     """One of the benchmark functions as an OpenMDAO component."""
 
     def initialize(self):
-        """Declare the function name."""
+        """Declare the function name and dimension."""
         self.options.declare("name", types=str)
+        self.options.declare("n_var", default=N_VAR, types=int, desc="number of variables")
 
     def setup(self):
         """Six inputs, two objectives."""
-        self.add_input("x", np.full(N_VAR, 0.5), desc="design vector in the unit cube")
+        self.add_input("x", np.full(self.options["n_var"], 0.5),
+                       desc="design vector in the unit cube")
         self.add_output("f1", 0.0, desc="first objective")
         self.add_output("f2", 0.0, desc="second objective")
 
@@ -111,23 +114,27 @@ def ratios(y: np.ndarray, true_hv: float) -> dict[int, float]:
     return {n: 100.0 * hypervolume(y[:n], REF) / true_hv for n in BUDGETS if n <= len(y)}
 
 
-def benchmark_problem(name: str) -> om.Problem:
+def benchmark_problem(name: str, n_var: int = N_VAR) -> om.Problem:
     """Return the test function ``name`` as a two-objective OpenMDAO problem (no driver)."""
     prob = om.Problem(reports=False)
-    prob.model.add_subsystem("f", BenchmarkFunctionComp(name=name), promotes=["*"])
+    prob.model.add_subsystem("f", BenchmarkFunctionComp(name=name, n_var=n_var),
+                             promotes=["*"])
     prob.model.add_design_var("x", lower=0.0, upper=1.0)
     prob.model.add_objective("f1")
     prob.model.add_objective("f2")
     return prob
 
 
-def run_stop_rule(name: str, seed: int, paper: bool, max_evaluations: int = 200
-                  ) -> tuple[int, str, float]:
-    """Run to the stop rule; return evaluations, stop reason and % of the true hypervolume."""
-    prob = benchmark_problem(name)
+def run_stop_rule(name: str, seed: int, paper: bool, n_var: int = N_VAR,
+                  max_evaluations: int = 200) -> tuple[int, str, float]:
+    """Run to the stop rule at the driver's defaults (``11 d - 5`` Sobol points first).
+
+    Returns evaluations, stop reason and % of the true hypervolume.
+    """
+    prob = benchmark_problem(name, n_var)
     extra = {"stop_rule": "first", "stop_patience": 1} if paper else {}
-    prob.driver = DaimyoBODriver(n_initial=N_INITIAL, max_evaluations=max_evaluations,
-                                 seed=seed, verbose=False, **extra)
+    prob.driver = DaimyoBODriver(max_evaluations=max_evaluations, seed=seed, verbose=False,
+                                 **extra)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         prob.setup()
@@ -240,15 +247,17 @@ def main(argv: list[str] | None = None) -> None:
                         help="skip the run with the reference point given")
     parser.add_argument("--stop-rule", action="store_true",
                         help="where the default and the paper's stop rules end a run")
+    parser.add_argument("--n-var", type=int, default=N_VAR,
+                        help="variables of the test problems with --stop-rule")
     args = parser.parse_args(argv)
     if args.stop_rule:
-        print(f"stop rules, {N_INITIAL} Sobol points first, at most 200 evaluations, "
-              f"seed {args.seed}; hypervolume in % of the true front's")
+        print(f"stop rules, {args.n_var} variables, {11 * args.n_var - 5} Sobol points first, "
+              f"at most 200 evaluations, seed {args.seed}; hypervolume in % of the true front's")
         print(f"{'problem':8s} {'rule':28s} {'evaluations':>11s} {'hypervolume %':>14s}  reason")
         for name in args.problems:
-            for paper, label in ((False, "default (front, 3 iterations)"),
+            for paper, label in ((False, "default (front, 5 iterations)"),
                                  (True, "paper (0.1 % of first acq)")):
-                n, reason, pct = run_stop_rule(name, args.seed, paper)
+                n, reason, pct = run_stop_rule(name, args.seed, paper, args.n_var)
                 print(f"{name:8s} {label:28s} {n:11d} {pct:14.1f}  {reason}", flush=True)
         return
 

@@ -189,7 +189,7 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
         declare("stop_fraction", default=1e-3, types=(int, float), lower=0.0,
                 desc="Convergence threshold of the stop rule (paper: 0.1 %, see "
                      "stop_rule); 0 disables")
-        declare("stop_patience", default=3, types=int, lower=1,
+        declare("stop_patience", default=5, types=int, lower=1,
                 desc="Consecutive iterations the stop condition must hold (front rule)")
         declare("stop_rule", default="front", values=STOP_RULES,
                 desc="'front': acquisition below stop_fraction x the front's hypervolume "

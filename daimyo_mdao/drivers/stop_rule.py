@@ -49,7 +49,7 @@ class StopRule:
         ``"front"`` or ``"first"`` (module notes).
     """
 
-    def __init__(self, fraction: float, patience: int = 3, rule: str = "front") -> None:
+    def __init__(self, fraction: float, patience: int = 5, rule: str = "front") -> None:
         if rule not in STOP_RULES:
             raise ValueError(f"stop_rule must be one of {STOP_RULES}, got {rule!r}")
         self.fraction = float(fraction)
