@@ -65,6 +65,12 @@ Readings of the paper (documented choices)
   20 % static margin the moment of a 3 degree excursion needs about 3 degrees
   of elevon; left to the attitude integrator it pitches the vehicle away
   before the integrator catches up. ``trim_slope = 0`` gives the constant trim.
+* **Prop wash**: the model's ``kappa`` and ``K_muT``
+  (:mod:`~daimyo_mdao.components.aero.prop_wash`) enter both the prediction and the
+  allocation, so the controller inverts the same slipstream model the references
+  were planned with; in the allocation the elevons divide by ``w_i = v_x |v| +
+  kappa T_j`` instead of ``v_x |v|``, which stays finite in hover. Without prop wash
+  (``kappa = K_muT = 0``) both are the paper's to the last bit.
 * The controller knows none of the disturbances except through its sensors:
   position, attitude, ground velocity and rates, and the air velocity of an
   air-data system (``use_air_data``), all noisy; its model is the design's
@@ -93,7 +99,7 @@ from daimyo_mdao.components.trajectory.flat_maps import (
     attitude_thrust_from_force,
     inputs_from_torque,
 )
-from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
+from daimyo_mdao.components.trajectory.lf_model import LFCoefficients, lf_torque
 from daimyo_mdao.errors import BadInputError
 
 #: Lower and upper bounds of the six gains (paper Table of variables), GAIN_NAMES order.
@@ -339,9 +345,8 @@ class CascadedController:
         f_z = -c.K_L * v_loc[2] * speed
         acc = np.array([(R[i, 0] * f_x + R[i, 2] * f_z) / c.m for i in range(3)])
         acc[2] -= G
-        d1, d2 = u[2], u[3]
-        tau = np.array([c.K_phi * vxs * (d2 - d1), c.K_theta * vxs * (d1 + d2),
-                        c.K_psi * vxs * (d2 - d1) + c.lT_y * (u[1] - u[0])])
+        tau = np.array(lf_torque(vxs, u[0], u[1], u[2], u[3], c.K_phi, c.K_theta, c.K_psi,
+                                 c.lT_y, c.kappa, c.K_muT))
         J = self._inertia
         Jw = J * w
         wdot = (tau - np.array([w[1] * Jw[2] - w[2] * Jw[1], w[2] * Jw[0] - w[0] * Jw[2],

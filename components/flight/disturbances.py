@@ -71,6 +71,12 @@ class Disturbances:
         Error of the state at mission start per component [m, rad, m/s, rad/s]
         (5 cm, 1 deg, 0.1 m/s, 0.02 rad/s): the hand-over from the previous
         manoeuvre.
+    prop_wash_scale : float
+        Multiplier on the prop wash's ``kappa`` per flight, both sides alike (20 %):
+        the immersed span fraction and the wake development behind the disk are
+        estimates of momentum theory, each good to 10-15 %. Acts only on a vehicle
+        with prop wash, and is drawn from a stream of its own, so every other
+        draw is the same with and without it.
     noise_position, noise_attitude, noise_velocity, noise_rate : float
         White measurement noise of the state estimate fed to the controller,
         per component and 100 Hz sample [m, rad, m/s, rad/s] (2 cm, 0.05 deg,
@@ -98,6 +104,7 @@ class Disturbances:
     noise_attitude: float = math.radians(0.05)
     noise_velocity: float = 0.05
     noise_rate: float = 0.002
+    prop_wash_scale: float = 0.2
 
     def __post_init__(self):
         """Validate: every entry finite and non-negative, correlation time positive."""
@@ -135,7 +142,7 @@ class Disturbances:
 
 
 #: Stream identifiers of the common-random-number draws (order never changes).
-_STREAM_STATIC, _STREAM_TURBULENCE, _STREAM_NOISE = 0, 1, 2
+_STREAM_STATIC, _STREAM_TURBULENCE, _STREAM_NOISE, _STREAM_PROP_WASH = 0, 1, 2, 3
 #: Number of scalars drawn per flight from the static stream.
 _N_STATIC = 3 + 2 + 3 + 3 + 2 + 1 + 3 + 3 + 12
 
@@ -169,6 +176,7 @@ class DisturbanceSamples:
     cog_offset: np.ndarray      #: (3, P) [m]
     initial_error: np.ndarray   #: (12, P): position, rotation vector, velocity, rates
     noise: np.ndarray           #: (K + 2, 12, P): position, rotation vector, velocity, rates
+    prop_wash_scale: np.ndarray | None = None  #: (P,) kappa multiplier (None: 1)
 
     @classmethod
     def draw(
@@ -242,9 +250,15 @@ class DisturbanceSamples:
         noise_std = np.repeat([dist.noise_position, dist.noise_attitude,
                                dist.noise_velocity, dist.noise_rate], 3)
         noise = noise_std[None, :, None] * white_n
+        wash = None
+        if dist.prop_wash_scale > 0.0:
+            xi = np.array([sample_generator(seed, mid, s, _STREAM_PROP_WASH).standard_normal()
+                           for mid in ids for s in range(n_samples)])
+            wash = np.clip(1.0 + dist.prop_wash_scale * xi, 0.5, 1.5)
         return cls(wind=wind, gust=gust, thrust_scale=thrust, force_scale=force,
                    moment_scale=moment, elevon_bias=bias, mass_scale=mass,
-                   inertia_scale=inertia, cog_offset=cog, initial_error=init, noise=noise)
+                   inertia_scale=inertia, cog_offset=cog, initial_error=init, noise=noise,
+                   prop_wash_scale=wash)
 
 
 _DRAW_CACHE: dict[tuple, DisturbanceSamples] = {}

@@ -8,6 +8,8 @@ from typing import Sequence
 import numpy as np
 import openmdao.api as om
 
+from daimyo_mdao.components.aero.prop_wash import PropWash
+from daimyo_mdao.components.constants import RHO
 from daimyo_mdao.components.flight.disturbances import (
     Disturbances,
 )
@@ -17,11 +19,53 @@ from daimyo_mdao.components.flight.emulator_types import (
     CrashBounds,
     EmulatorSettings,
     FlightResult,
+    Slipstream,
 )
+from daimyo_mdao.components.trajectory.lf_model import MODEL_NAMES, LFCoefficients
 from daimyo_mdao.errors import BadInputError
 
 #: Keys of a reference trajectory's arrays passed through OpenMDAO.
 REFERENCE_KEYS: tuple[str, ...] = ("t", "xi", "u", "acc", "omega_dot", "T")
+
+#: Aero-block scalars the flown slipstream needs besides the trim (:func:`slipstream_for`).
+PROP_WASH_INPUTS: tuple[str, ...] = ("CL_delta",)
+
+
+def slipstream_for(c: LFCoefficients, prop_wash: PropWash, aero: str = "hf",
+                   delta_star: float = 0.0, CL_delta: float = 0.0,
+                   S: float = 0.0) -> Slipstream | None:
+    """Build the flown vehicle's slipstream over the elevons, as the flight blocks do.
+
+    Parameters
+    ----------
+    c : LFCoefficients
+        The design's low-fidelity model; without prop wash (``kappa = 0``) there is
+        no slipstream (None).
+    prop_wash : PropWash
+        Propeller disk and wake factor (momentum theory).
+    aero : {"hf", "lf"}
+        ``"hf"``: the reality emulator's momentum theory with AVL's control
+        derivatives (the phi-theory moments are AVL's, made dimensional; the elevon
+        lift ``rho S CL_delta / 4`` per elevon) about the trim ``delta_star``;
+        ``"lf"``: the low-fidelity plant's own ``kappa T`` term.
+    delta_star, CL_delta : float
+        The aero block's trim [rad] and ``dCL / dsym`` [1/rad] (``"hf"``).
+    S : float
+        Reference area [m^2] (``"hf"``).
+
+    Returns
+    -------
+    Slipstream or None
+    """
+    if not c.kappa > 0.0:
+        return None
+    if aero == "lf":
+        return Slipstream.low_fidelity(c)
+    z_delta = 0.25 * RHO * float(S) * float(CL_delta)
+    return Slipstream(kappa=c.kappa, derivatives=Slipstream.phi_derivatives(c, z_delta),
+                      K_muT=c.K_muT, delta_ref=float(delta_star),
+                      wake_factor=prop_wash.wake_factor, disk_area=prop_wash.disk_area,
+                      momentum=True)
 
 
 def _reference_shapes(n_nodes: int) -> dict[str, tuple[int, ...]]:
@@ -34,15 +78,17 @@ class EmulatorComp(om.ExplicitComponent):
 
     Inputs: ``gains`` (6,); per mission ``ref_<mission>_<key>`` for the keys of
     :data:`REFERENCE_KEYS` (the arrays of ``flat_ocp.ReferenceTrajectory.to_arrays``
-    on ``n_nodes`` nodes); the controller's model ``lf_coefficients`` (10,) in
-    ``flatness.COEFF_NAMES`` order and its elevon trim schedule ``delta_star``,
+    on ``n_nodes`` nodes); the controller's model ``lf_coefficients`` (12,) in
+    ``lf_model.MODEL_NAMES`` order and its elevon trim schedule ``delta_star``,
     ``alpha_star``, ``incidence``, ``trim_slope`` (the aero
     block's trimmed deflection; used with ``aero="hf"``, see
     ``controller.CascadedController``); the flown vehicle's ``mass``, ``inertia``
     (3, 3) and ``lT_y``; with ``aero="hf"`` the surrogate arrays ``surr_<name>`` of
     shapes ``surrogate_shapes`` (``aero_avl.surrogate_array_shapes``), evaluated by
     :class:`~daimyo_mdao.components.aero.kriging_model.KrigingAeroModel`, with
-    ``aero="lf"`` the phi-theory model of ``lf_coefficients`` itself.
+    ``aero="lf"`` the phi-theory model of ``lf_coefficients`` itself. Where the
+    model has prop wash (``kappa > 0``) the flown vehicle has the slipstream of
+    :func:`slipstream_for` (AVL's ``CL_delta`` for its elevon lift).
 
     Outputs (missions x samples): ``thrust_integral``, ``state_error_integral``,
     ``input_rate_integral``, ``fcp_integral`` (``w4 state + w5 input rate``),
@@ -93,6 +139,9 @@ class EmulatorComp(om.ExplicitComponent):
                                   "missions x samples x steps x 19 floats)")
         self.options.declare("w5", default=1.0, types=float,
                              desc="l_FCP input-rate weight (paper)")
+        self.options.declare("prop_wash", default=PropWash(), types=PropWash,
+                             desc="Propeller disk and wake factor of the flown slipstream "
+                                  "(flown where the model's kappa > 0)")
         self.last_result: FlightResult | None = None
         self._pending: list[np.ndarray] = []
         self._cache: dict[bytes, dict[str, np.ndarray]] = {}
@@ -132,8 +181,8 @@ class EmulatorComp(om.ExplicitComponent):
                     val = np.linspace(0.0, 1.0, shape[0])
                 self.add_input(f"ref_{name}_{key}", val=val, units=units.get(key),
                                desc=f"Reference {key} of mission {name}")
-        self.add_input("lf_coefficients", val=np.ones(10),
-                       desc="Controller model m I_xx I_yy I_zz lT_y K_L K_D K_phi K_theta K_psi")
+        self.add_input("lf_coefficients", val=np.concatenate([np.ones(10), np.zeros(2)]),
+                       desc="Controller model " + " ".join(MODEL_NAMES))
         self.add_input("mass", val=1.0, units="kg", desc="Flown vehicle mass")
         self.add_input("inertia", val=np.eye(3), units="kg*m**2", desc="Flown inertia tensor")
         self.add_input("lT_y", val=0.3, units="m", desc="Propeller lateral lever arm")
@@ -145,6 +194,8 @@ class EmulatorComp(om.ExplicitComponent):
                        desc="Wing incidence relative to the thrust axis (trim schedule)")
         self.add_input("trim_slope", val=0.0,
                        desc="d delta_trim / d alpha of the trim schedule (0: constant trim)")
+        self.add_input("CL_delta", val=0.0, units="1/rad",
+                       desc="Lift per symmetric elevon (the slipstream's elevon lift)")
         if self.options["aero"] == "hf":
             shapes = self.options["surrogate_shapes"]
             if not shapes:
@@ -180,14 +231,6 @@ class EmulatorComp(om.ExplicitComponent):
 
     def emulator(self, inputs) -> Emulator:
         """Build the emulator for the current inputs (aero model, airframe, controller)."""
-        from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
-
-        try:
-            c = LFCoefficients.from_array(inputs["lf_coefficients"])
-            airframe = Airframe(m=float(inputs["mass"][0]), inertia=inputs["inertia"].copy(),
-                                lT_y=float(inputs["lT_y"][0]))
-        except BadInputError as exc:
-            raise om.AnalysisError(f"{self.pathname}: {exc}") from None
         surr = trim = None
         if self.options["aero"] == "hf":
             from daimyo_mdao.components.aero.surrogates import AeroSurrogates
@@ -195,6 +238,15 @@ class EmulatorComp(om.ExplicitComponent):
             keys = self.options["surrogate_shapes"]
             surr = AeroSurrogates.from_arrays({k: np.asarray(inputs[f"surr_{k}"]) for k in keys})
             trim = inputs
+        try:
+            c = LFCoefficients.from_array(inputs["lf_coefficients"])
+            wash = slipstream_for(c, self.options["prop_wash"], self.options["aero"],
+                                  float(inputs["delta_star"][0]), float(inputs["CL_delta"][0]),
+                                  surr.S if surr is not None else 0.0)
+            airframe = Airframe(m=float(inputs["mass"][0]), inertia=inputs["inertia"].copy(),
+                                lT_y=float(inputs["lT_y"][0]), prop_wash=wash)
+        except BadInputError as exc:
+            raise om.AnalysisError(f"{self.pathname}: {exc}") from None
         return build_emulator(c, airframe, surr, trim, self.options["disturbances"],
                               self.options["settings"], self.options["bounds"],
                               self.options["controller_settings"])

@@ -14,7 +14,7 @@ from typing import Any, Mapping, NamedTuple, Protocol
 
 import numpy as np
 
-from daimyo_mdao.components.constants import PAPER_LIMITS, ActuatorLimits
+from daimyo_mdao.components.constants import PAPER_LIMITS, RHO, ActuatorLimits
 from daimyo_mdao.components.flight.reference_grid import (
     ReferenceSample,
 )
@@ -32,6 +32,128 @@ CRASH_REASONS: dict[int, str] = {
 
 
 @dataclass(frozen=True, eq=False)
+class Slipstream:
+    """The propellers' slipstream over the elevons of the flown vehicle (prop wash).
+
+    Each elevon sees, besides the free stream of the aerodynamic model, the
+    slipstream of the propeller in front of it (``delta1``, the right elevon, behind
+    ``T2``, the right propeller; ``delta2`` behind ``T1``). Per side the emulator adds
+    the slipstream's dynamic-pressure increment ``rho w / 2`` (``w`` in m^2/s^2, on
+    the immersed part of the span) times the elevon's control derivatives, about the
+    deflection ``delta_ref`` at which the immersed strip flies at zero lift, and the
+    strip's zero-lift moment ``K_muT w / kappa`` about body y
+    (:mod:`~daimyo_mdao.components.aero.prop_wash`).
+
+    ``momentum=True`` (the reality emulator): actuator-disk theory with the axial
+    inflow ``V_0 = max(v_x, 0)``: ``V_w^2 = V_0^2 + 2 T / (rho A_p)``, the velocity at
+    the elevon ``V_e = V_0 + sqrt(k_w) (V_w - V_0)`` and ``w = eta (V_e^2 - V_0^2)``,
+    ``eta = kappa rho A_p / (2 k_w)``. In hover that is ``kappa T``; in fast flight
+    (``V_0`` far above the induced velocity) it tends to ``kappa T / sqrt(k_w)``: the
+    dynamic-pressure increment then grows with the velocity increment (factor
+    ``sqrt(k_w)``), not with its square (``k_w``), a gap of 12 % of a few per cent
+    that the low-fidelity model does not have. Descent through the own wake
+    (``v_x < 0``, where momentum theory does not hold) is treated as hover.
+    ``momentum=False`` (the low-fidelity plant): ``w = kappa T``, the low-fidelity
+    model's own term.
+
+    Parameters
+    ----------
+    kappa : float
+        ``k_w eta 2 / (rho A_p)`` [m/kg] (> 0).
+    derivatives : ndarray, shape (6, 2)
+        Body force [kg/m] and moment [kg] per unit ``w`` and radian of each elevon
+        (columns delta1, delta2): the phi-theory ``(0, 0, 0, -K_phi, K_theta, -K_psi)``
+        and ``(0, 0, 0, K_phi, K_theta, K_psi)``, with the elevon lift of AVL for the
+        reality emulator.
+    K_muT : float
+        Zero-lift moment of the immersed strip about body y per newton of thrust in
+        hover [m].
+    delta_ref : float
+        Deflection about which the derivatives act [rad] (the aero block's trim
+        ``delta_star`` for the AVL plant, 0 for the low-fidelity plant, whose
+        deflections are the model's).
+    wake_factor : float
+        ``k_w`` (momentum theory only).
+    disk_area : float
+        ``A_p`` [m^2] (momentum theory only).
+    momentum : bool
+        Momentum theory (True) or the low-fidelity ``kappa T`` (False).
+    rho : float
+        Air density [kg/m^3].
+    """
+
+    kappa: float
+    derivatives: np.ndarray
+    K_muT: float = 0.0
+    delta_ref: float = 0.0
+    wake_factor: float = 1.0
+    disk_area: float = 1.0
+    momentum: bool = False
+    rho: float = RHO
+
+    def __post_init__(self):
+        """Validate."""
+        d = np.asarray(self.derivatives, dtype=float)
+        object.__setattr__(self, "derivatives", d)
+        if d.shape != (6, 2) or not np.all(np.isfinite(d)):
+            raise BadInputError("Slipstream.derivatives must be a finite 6 x 2 array")
+        for name in ("kappa", "wake_factor", "disk_area", "rho"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise BadInputError(f"Slipstream.{name} must be positive, got {v}")
+        if not (math.isfinite(self.K_muT) and math.isfinite(self.delta_ref)):
+            raise BadInputError("Slipstream.K_muT and delta_ref must be finite")
+
+    @classmethod
+    def low_fidelity(cls, c: Any) -> Slipstream:
+        """Return the low-fidelity model's slipstream (``w = kappa T``, phi-theory derivatives)."""
+        return cls(kappa=float(c.kappa), derivatives=cls.phi_derivatives(c), K_muT=float(c.K_muT))
+
+    @staticmethod
+    def phi_derivatives(c: Any, z_delta: float = 0.0) -> np.ndarray:
+        """``(6, 2)`` derivatives of the phi-theory moments, elevon lift ``z_delta`` [kg/m]."""
+        return np.array([[0.0, 0.0], [0.0, 0.0], [z_delta, z_delta],
+                         [-c.K_phi, c.K_phi], [c.K_theta, c.K_theta], [-c.K_psi, c.K_psi]])
+
+    def flow_increment(self, vx: np.ndarray, thrust: np.ndarray) -> np.ndarray:
+        """``w`` [m^2/s^2] of an elevon behind a propeller of thrust ``thrust`` at inflow ``vx``."""
+        t = np.maximum(thrust, 0.0)
+        if not self.momentum:
+            return self.kappa * t
+        rho, area, kw = self.rho, self.disk_area, self.wake_factor
+        eta = self.kappa * rho * area / (2.0 * kw)
+        v0 = np.maximum(vx, 0.0)
+        dv = np.sqrt(v0 * v0 + (2.0 / (rho * area)) * t) - v0
+        return eta * (2.0 * math.sqrt(kw) * v0 * dv + kw * dv * dv)
+
+    def force_torque_rows(self, vx: np.ndarray, t1: np.ndarray, t2: np.ndarray,
+                          delta: np.ndarray, scale: np.ndarray | float = 1.0
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        """Slipstream force and moment ``(3, n)`` each, body frame.
+
+        Parameters
+        ----------
+        vx : ndarray, shape (n,)
+            Body-x air velocity [m/s].
+        t1, t2 : ndarray, shape (n,)
+            Thrust of the left and right propeller [N].
+        delta : ndarray, shape (2, n)
+            ``delta1`` (right), ``delta2`` (left) [rad].
+        scale : ndarray or float
+            Scatter of ``kappa`` per flight (``Disturbances.prop_wash_scale``).
+        """
+        w1 = self.flow_increment(vx, t2) * scale     # right elevon, right propeller
+        w2 = self.flow_increment(vx, t1) * scale
+        e1 = w1 * (delta[0] - self.delta_ref)
+        e2 = w2 * (delta[1] - self.delta_ref)
+        d = self.derivatives
+        f = d[0:3, 0:1] * e1 + d[0:3, 1:2] * e2
+        tau = d[3:6, 0:1] * e1 + d[3:6, 1:2] * e2
+        tau[1] += (self.K_muT / self.kappa) * (w1 + w2)
+        return f, tau
+
+
+@dataclass(frozen=True, eq=False)
 class Airframe:
     """Mass properties and thrust lever arm of the flown (emulated) vehicle.
 
@@ -44,11 +166,14 @@ class Airframe:
     lT_y : float
         Propeller distance from the symmetry plane [m]; the left propeller (T1)
         sits at ``y = +lT_y``, the right one (T2) at ``y = -lT_y``.
+    prop_wash : Slipstream, optional
+        The slipstream over the elevons; None (default): none, the paper's vehicle.
     """
 
     m: float
     inertia: np.ndarray
     lT_y: float
+    prop_wash: Slipstream | None = None
 
     def __post_init__(self):
         """Validate."""
@@ -90,8 +215,10 @@ class Airframe:
 
     @classmethod
     def from_lf(cls, c: Any) -> Airframe:
-        """Build from low-fidelity coefficients (diagonal inertia)."""
-        return cls(m=float(c.m), inertia=np.diag([c.I_xx, c.I_yy, c.I_zz]), lT_y=float(c.lT_y))
+        """Build from low-fidelity coefficients (diagonal inertia; their prop wash, if any)."""
+        wash = Slipstream.low_fidelity(c) if getattr(c, "kappa", 0.0) > 0.0 else None
+        return cls(m=float(c.m), inertia=np.diag([c.I_xx, c.I_yy, c.I_zz]), lT_y=float(c.lT_y),
+                   prop_wash=wash)
 
 
 class AeroModel(Protocol):

@@ -1,8 +1,10 @@
 """The emulated vehicle's equations of motion, and the phi-theory aerodynamics as a plant model.
 
-The rigid body (Eq. rbd) with the aerodynamic model's force and moment, the thrust
-along body x and the differential-thrust yaw moment; the state is integrated as
-position, unit quaternion, global velocity and body rates (13 rows, flights along
+The rigid body (Eq. rbd) with the aerodynamic model's force and moment, the
+propellers' slipstream over the elevons when the airframe has one
+(:class:`~daimyo_mdao.components.flight.emulator_types.Slipstream`, prop wash), the
+thrust along body x and the differential-thrust yaw moment; the state is integrated
+as position, unit quaternion, global velocity and body rates (13 rows, flights along
 the columns).
 """
 
@@ -108,6 +110,9 @@ class _Plant:
         self.cog = ds.cog_offset[:, pair]
         self.wind = ds.wind[:, pair]
         self.has_cog = bool(np.any(self.cog != 0.0))
+        self.slipstream = airframe.prop_wash
+        scale = ds.prop_wash_scale
+        self.prop_wash_scale = np.ones(n) if scale is None else scale[pair]
         self.n = n
 
     def view(self, n: int) -> _Plant:
@@ -162,6 +167,10 @@ def _derivative(x: np.ndarray, u: np.ndarray, gust: np.ndarray, aero: AeroModel,
     tau *= P.moment_scale
     t1 = u[0] * P.thrust_scale[0]
     t2 = u[1] * P.thrust_scale[1]
+    if P.slipstream is not None:
+        f_s, tau_s = P.slipstream.force_torque_rows(v_loc[0], t1, t2, delta, P.prop_wash_scale)
+        f += f_s
+        tau += tau_s
     f[0] += t1 + t2
     tau[2] += P.lT_y * (t2 - t1)
     f0, f1, f2 = f[0], f[1], f[2]

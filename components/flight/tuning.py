@@ -42,6 +42,7 @@ import numpy as np
 import openmdao.api as om
 
 from daimyo_mdao import mpi
+from daimyo_mdao.components.aero.prop_wash import PropWash
 from daimyo_mdao.components.design import GAIN_NAMES, TUNED_GAINS
 from daimyo_mdao.components.flight.controller import (
     GAIN_LOWER,
@@ -51,7 +52,11 @@ from daimyo_mdao.components.flight.controller import (
     trim_values,
 )
 from daimyo_mdao.components.flight.disturbances import Disturbances
-from daimyo_mdao.components.flight.emulator_comp import REFERENCE_KEYS, EmulatorComp
+from daimyo_mdao.components.flight.emulator_comp import (
+    PROP_WASH_INPUTS,
+    REFERENCE_KEYS,
+    EmulatorComp,
+)
 from daimyo_mdao.components.flight.emulator_types import CrashBounds, EmulatorSettings
 from daimyo_mdao.components.trajectory.missions import MISSION_NAMES, mission_stream_ids
 from daimyo_mdao.errors import BadInputError
@@ -108,6 +113,9 @@ class TuningSettings:
         Search box (default: the paper's bounds).
     initial_gains : tuple of tuple of float
         Gain sets evaluated first (warm start; those outside the box are skipped).
+    prop_wash : PropWash
+        Propeller disk and wake factor of the flown slipstream (flown where the
+        model's ``kappa > 0``).
     """
 
     n_samples: int = DEFAULT_SAMPLES
@@ -127,6 +135,7 @@ class TuningSettings:
     gain_upper: tuple[float, ...] = tuple(GAIN_UPPER)
     initial_gains: tuple[tuple[float, ...], ...] = field(
         default_factory=lambda: (WARM_START_GAINS, STIFF_POSITION_GAINS, PAPER_BASELINE_GAINS))
+    prop_wash: PropWash = field(default_factory=PropWash)
 
     def __post_init__(self):
         """Validate."""
@@ -168,7 +177,7 @@ class FlightEvaluationGroup(om.Group):
             n_samples=n, seed=s.seed, aero=s.aero,
             surrogate_shapes=self.options["surrogate_shapes"], disturbances=s.disturbances,
             settings=s.emulator, bounds=s.bounds, controller_settings=s.controller,
-            w4=float(s.w4), w5=float(s.w5)), promotes_inputs=["*"])
+            w4=float(s.w4), w5=float(s.w5), prop_wash=s.prop_wash), promotes_inputs=["*"])
         self.add_subsystem("up_fcp", MonteCarloUPComp(n_samples=n),
                            promotes_outputs=[("mean", "fcp_mean"), ("variance", "fcp_variance")])
         self.add_subsystem("up_thrust", MonteCarloUPComp(n_samples=n, units="N*s"),
@@ -250,7 +259,7 @@ def default_driver(settings: TuningSettings) -> om.Driver:
 def passed_inputs(missions: Sequence[str], surrogate_shapes: Mapping | None) -> dict[str, str]:
     """Names of the inputs a tuning subproblem takes (outer name = inner name)."""
     names = [f"ref_{m}_{k}" for m in missions for k in REFERENCE_KEYS]
-    names += ["lf_coefficients", "mass", "inertia", "lT_y", *TRIM_INPUTS]
+    names += ["lf_coefficients", "mass", "inertia", "lT_y", *TRIM_INPUTS, *PROP_WASH_INPUTS]
     names += [f"surr_{k}" for k in (surrogate_shapes or {})]
     return {n: n for n in names}
 
@@ -347,6 +356,11 @@ def set_flight_inputs(prob: om.Problem, references: Sequence[Any], lf_coefficien
     prob.set_val("inertia", airframe.inertia)
     prob.set_val("lT_y", airframe.lT_y)
     values = dict.fromkeys(TRIM_INPUTS, 0.0) if trim is None else trim_values(trim)
+    for name in PROP_WASH_INPUTS:  # the slipstream's elevon lift, where the trim has it
+        keyed = isinstance(trim, Mapping) or hasattr(trim, "keys")
+        has = trim is not None and (name in trim if keyed else hasattr(trim, name))
+        values[name] = (float(np.ravel(trim[name] if keyed else getattr(trim, name))[0])
+                        if has else 0.0)
     for name, val in values.items():
         prob.set_val(name, val)
     if surrogates is not None:

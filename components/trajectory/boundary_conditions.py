@@ -36,7 +36,7 @@ from daimyo_mdao import mpi
 from daimyo_mdao.components.constants import PAPER_LIMITS, ActuatorLimits, G
 from daimyo_mdao.components.trajectory.flat_casadi import flat_map_casadi
 from daimyo_mdao.components.trajectory.flat_maps import branch_for
-from daimyo_mdao.components.trajectory.lf_model import COEFF_NAMES, LFCoefficients
+from daimyo_mdao.components.trajectory.lf_model import MODEL_NAMES, LFCoefficients
 from daimyo_mdao.components.trajectory.missions import (
     MissionSpec,
     get_mission,
@@ -123,7 +123,7 @@ def _node_expression(mission: MissionSpec):
     """Symbolic flat map of the pre-problem's polynomial at one normalised time."""
     x = ca.SX.sym("x", len(mission.free))
     tau = ca.SX.sym("tau")
-    c = ca.SX.sym("c", len(COEFF_NAMES))
+    c = ca.SX.sym("c", len(MODEL_NAMES))
     b = ca.SX.sym("branch")
     d, _ = sigma_expression(mission, x, tau)
     z = ca.vertcat(d[3:15], d[15:18])
@@ -329,7 +329,7 @@ class BoundaryPolynomialComp(om.ExplicitComponent):
         for f in mission.free:
             self.add_input(f.name, val=f.initial, units=f.units, desc=f.desc)
         self.add_input("c", val=LFCoefficients.from_paper().to_array(),
-                       desc="Low-fidelity coefficients " + " ".join(COEFF_NAMES) + " (SI)")
+                       desc="Low-fidelity coefficients " + " ".join(MODEL_NAMES) + " (SI)")
         self.add_output("thrust_integral", val=0.0, units="N*s",
                         desc="Thrust integral of the cubic")
         self.add_output("u", val=np.zeros((n, 4)), desc="Inputs T1 T2 [N] delta1 delta2 [rad]")

@@ -2,8 +2,15 @@
 
 The flat map sends the flat output ``sigma = (x, y, z, psi)`` and its derivatives to the
 state ``xi = (p_global, q, v_global, omega_local)`` and the input ``u = (T1, T2, delta1,
-delta2)``. All CasADi functions take the coefficient vector ``c`` in the order of
-:data:`~daimyo_mdao.components.trajectory.lf_model.COEFF_NAMES` (``LFCoefficients.to_array()``).
+delta2)``. All CasADi functions take the coefficient vector ``c`` (12,) in the order of
+:data:`~daimyo_mdao.components.trajectory.lf_model.MODEL_NAMES` (``LFCoefficients.to_array()``):
+the paper's ten coefficients, then the prop wash's ``kappa`` and ``K_muT`` (0 without it).
+With prop wash the elevons see ``w_i = v_x |v| + kappa T_j``
+(:func:`~daimyo_mdao.components.trajectory.lf_model.lf_torque`): the force equation
+holds no elevon term, so roll, pitch and total thrust are those of the paper's flat
+map, and the elevons follow from the moment equations
+(:func:`~daimyo_mdao.components.trajectory.lf_model.lf_elevons`, the same expressions
+as the numpy model), with exact Jacobians.
 """
 
 from __future__ import annotations
@@ -20,18 +27,23 @@ from daimyo_mdao.components.trajectory.flat_maps import (
     branch_for,
 )
 from daimyo_mdao.components.trajectory.lf_model import (
-    COEFF_NAMES,
+    MODEL_NAMES,
     LFCoefficients,
+    lf_elevons,
+    lf_torque,
 )
+
+#: Length of the coefficient vector ``c``.
+N_COEFF: int = len(MODEL_NAMES)
 
 
 def _split(c):
-    return [c[i] for i in range(len(COEFF_NAMES))]
+    return [c[i] for i in range(N_COEFF)]
 
 
 def _sym_attitude_thrust(f, psi, v, c, b):
     """Symbolic roll, pitch, thrust, and the intermediate frames (``b`` = roll branch)."""
-    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi = _split(c)
+    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi, kappa, kmut = _split(c)
     cps, sps = ca.cos(psi), ca.sin(psi)
     f1x = cps * f[0] + sps * f[1]
     f1y = -sps * f[0] + cps * f[1]
@@ -65,14 +77,12 @@ def _sym_rates_matrix(phi, theta):
 
 
 def _sym_inputs_from_torque(tau, thrust, v_loc, c):
-    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi = _split(c)
+    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi, kappa, kmut = _split(c)
     vxs = v_loc[0] * ca.sqrt(ca.sumsqr(v_loc))
     diff = (kpsi / kphi * tau[0] - tau[2]) / (2 * lty)
-    rx = tau[0] / kphi
-    ry = tau[1] / ktheta
-    return ca.vertcat(
-        0.5 * thrust + diff, 0.5 * thrust - diff, (ry - rx) / (2 * vxs), (rx + ry) / (2 * vxs)
-    )
+    t1, t2 = 0.5 * thrust + diff, 0.5 * thrust - diff
+    d1, d2 = lf_elevons(tau[0], tau[1], thrust, t1, t2, vxs, kphi, ktheta, kappa, kmut)
+    return ca.vertcat(t1, t2, d1, d2)
 
 
 def _sym_rotation(q):
@@ -87,18 +97,15 @@ def _sym_rotation(q):
 
 def lf_force_torque_sym(xi, u, c, wind=None):
     """Symbolic twin of :func:`lf_force_torque` (CasADi SX/MX column vectors)."""
-    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi = _split(c)
+    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi, kappa, kmut = _split(c)
     r = _sym_rotation(xi[3:6])
     v_air = xi[6:9] if wind is None else xi[6:9] - wind
     v_loc = ca.mtimes(r.T, v_air)
     speed = ca.sqrt(ca.sumsqr(v_loc))
     vxs = v_loc[0] * speed
     f_loc = ca.vertcat(u[0] + u[1] - kd * vxs, 0, -kl * v_loc[2] * speed)
-    tau = ca.vertcat(
-        kphi * vxs * (u[3] - u[2]),
-        ktheta * vxs * (u[2] + u[3]),
-        kpsi * vxs * (u[3] - u[2]) + lty * (u[1] - u[0]),
-    )
+    tau = ca.vertcat(*lf_torque(vxs, u[0], u[1], u[2], u[3], kphi, ktheta, kpsi, lty, kappa,
+                                kmut))
     return ca.mtimes(r, f_loc), tau
 
 
@@ -114,11 +121,11 @@ def lf_dynamics_casadi(with_wind: bool = False) -> ca.Function:
     Returns
     -------
     casadi.Function
-        ``lf_dynamics(xi[12], u[4], c[10]) -> xi_dot[12]``.
+        ``lf_dynamics(xi[12], u[4], c[12]) -> xi_dot[12]``.
     """
     xi = ca.SX.sym("xi", 12)
     u = ca.SX.sym("u", 4)
-    c = ca.SX.sym("c", len(COEFF_NAMES))
+    c = ca.SX.sym("c", N_COEFF)
     wind = ca.SX.sym("wind", 3) if with_wind else None
     m, ixx, iyy, izz = c[0], c[1], c[2], c[3]
     f, tau = lf_force_torque_sym(xi, u, c, wind)
@@ -144,14 +151,14 @@ def attitude_thrust_from_force_casadi() -> ca.Function:
     Returns
     -------
     casadi.Function
-        ``attitude_thrust(f[3], psi, v[3], c[10], branch) -> (phi, theta, T_total)``
+        ``attitude_thrust(f[3], psi, v[3], c[12], branch) -> (phi, theta, T_total)``
         with ``branch = +1`` for ``phi = atan2(-f'_y, f'_z)`` and ``-1`` for the
         flipped branch; ``phi`` and ``theta`` are in ``(-pi, pi]``.
     """
     f = ca.SX.sym("f", 3)
     psi = ca.SX.sym("psi")
     v = ca.SX.sym("v", 3)
-    c = ca.SX.sym("c", len(COEFF_NAMES))
+    c = ca.SX.sym("c", N_COEFF)
     b = ca.SX.sym("branch")
     phi, theta, thrust, _, _ = _sym_attitude_thrust(f, psi, v, c, b)
     return ca.Function(
@@ -163,7 +170,7 @@ def attitude_thrust_from_force_casadi() -> ca.Function:
 @lru_cache(maxsize=None)
 def _flat_map_sx():
     z = ca.SX.sym("z", len(FLAT_INPUT_NAMES))
-    c = ca.SX.sym("c", len(COEFF_NAMES))
+    c = ca.SX.sym("c", N_COEFF)
     b = ca.SX.sym("branch")
     v, a, j, s = z[0:3], z[3:6], z[6:9], z[9:12]
     psi, psid, psidd = z[12], z[13], z[14]
@@ -196,7 +203,7 @@ def flat_map_casadi() -> ca.Function:
     Returns
     -------
     casadi.Function
-        ``flat_map(z[15], c[10], branch) -> out[24]`` with ``z`` ordered as
+        ``flat_map(z[15], c[12], branch) -> out[24]`` with ``z`` ordered as
         :data:`FLAT_INPUT_NAMES` (velocity, acceleration, jerk, snap, psi and its
         first two derivatives) and ``out`` as :data:`FLAT_OUTPUT_NAMES`.
     """
@@ -211,7 +218,7 @@ def flat_map_jacobian_casadi() -> ca.Function:
     Returns
     -------
     casadi.Function
-        ``flat_map_jac(z[15], c[10], branch) -> (out[24], d_out_dz[24x15], d_out_dc[24x10])``.
+        ``flat_map_jac(z[15], c[12], branch) -> (out[24], d_out_dz[24x15], d_out_dc[24x12])``.
     """
     z, c, b, out = _flat_map_sx()
     return ca.Function(
@@ -235,8 +242,8 @@ def evaluate_flat_map(
     ----------
     z : ndarray, shape (N, 15)
         Node inputs (:data:`FLAT_INPUT_NAMES`).
-    c : LFCoefficients or ndarray (10,)
-        Model coefficients.
+    c : LFCoefficients or ndarray (12,)
+        Model coefficients (10 entries: no prop wash).
     branch : ndarray, shape (N,)
         Roll branch ``+-1`` per node.
     with_jac : bool
@@ -248,19 +255,21 @@ def evaluate_flat_map(
         Outputs (:data:`FLAT_OUTPUT_NAMES`); angles in ``(-pi, pi]``.
     jac : ndarray, shape (N, 24, 15)
         Only with ``with_jac``: ``d out / d z`` per node.
-    jac_c : ndarray, shape (N, 24, 10)
+    jac_c : ndarray, shape (N, 24, 12)
         Only with ``with_jac``: ``d out / d c`` per node.
     """
     z = np.asarray(z, dtype=float)
     n = z.shape[0]
     carr = c.to_array() if isinstance(c, LFCoefficients) else np.asarray(c, dtype=float)
+    if carr.size == N_COEFF - 2:  # the paper's ten coefficients: no prop wash
+        carr = np.concatenate([carr, np.zeros(2)])
     fun = _mapped(n, with_jac)
     cm = np.repeat(carr[:, None], n, axis=1)
     res = fun(z.T, cm, np.asarray(branch, dtype=float).reshape(1, n))
     if with_jac:
         out = np.asarray(res[0]).T
         jac = np.asarray(res[1]).reshape(24, n, 15).transpose(1, 0, 2)
-        jac_c = np.asarray(res[2]).reshape(24, n, 10).transpose(1, 0, 2)
+        jac_c = np.asarray(res[2]).reshape(24, n, N_COEFF).transpose(1, 0, 2)
         return out, jac, jac_c
     return np.asarray(res).T
 

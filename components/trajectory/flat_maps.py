@@ -28,6 +28,7 @@ import numpy as np
 
 from daimyo_mdao.components.trajectory.lf_model import (
     LFCoefficients,
+    lf_elevons,
 )
 
 #: Names of the flat-map node inputs ``z`` (15 per node).
@@ -135,6 +136,10 @@ def inputs_from_torque(
 ) -> np.ndarray:
     """Allocate torque and total thrust to ``(T1, T2, delta1, delta2)`` (Eq. invDyn).
 
+    The differential thrust follows from the yaw and roll torques; the elevons from
+    the roll and pitch torques with the prop wash of the model
+    (:func:`~daimyo_mdao.components.trajectory.lf_model.lf_elevons`).
+
     Parameters
     ----------
     tau_local : array_like, shape (..., 3)
@@ -142,8 +147,8 @@ def inputs_from_torque(
     T_total : array_like, shape (...)
         Total thrust [N].
     v_local : array_like, shape (..., 3)
-        Air-relative velocity in the body frame [m/s]; the elevons need
-        ``v_x |v| != 0``.
+        Air-relative velocity in the body frame [m/s]; without prop wash the
+        elevons need ``v_x |v| != 0``.
     c : LFCoefficients
         Model coefficients.
 
@@ -157,12 +162,11 @@ def inputs_from_torque(
     v = np.asarray(v_local, dtype=float)
     vxs = v[..., 0] * np.linalg.norm(v, axis=-1)
     diff = (c.K_psi / c.K_phi * tau[..., 0] - tau[..., 2]) / (2.0 * c.lT_y)
-    rx = tau[..., 0] / c.K_phi
-    ry = tau[..., 1] / c.K_theta
+    t1, t2 = 0.5 * thrust + diff, 0.5 * thrust - diff
     with np.errstate(divide="ignore", invalid="ignore"):
-        d1 = (ry - rx) / (2.0 * vxs)
-        d2 = (rx + ry) / (2.0 * vxs)
-    return np.stack([0.5 * thrust + diff, 0.5 * thrust - diff, d1, d2], axis=-1)
+        d1, d2 = lf_elevons(tau[..., 0], tau[..., 1], thrust, t1, t2, vxs, c.K_phi,
+                            c.K_theta, c.kappa, c.K_muT)
+    return np.stack([t1, t2, d1, d2], axis=-1)
 
 
 def roll_branch(phi_principal: np.ndarray, phi_prev: float | None = None) -> np.ndarray:

@@ -26,16 +26,28 @@ from daimyo_mdao.components.constants import G
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.resources import paper_tables
 
-#: Order of the coefficient vector used by the CasADi functions.
+#: The paper's coefficients (mass, inertia, lever arm, phi-theory K's): the keys of a
+#: ``--lf-coefficients`` file and of the paper's table.
 COEFF_NAMES: tuple[str, ...] = (
     "m", "I_xx", "I_yy", "I_zz", "lT_y", "K_L", "K_D", "K_phi", "K_theta", "K_psi",
 )
+
+
+#: The prop-wash coefficients (:mod:`~daimyo_mdao.components.aero.prop_wash`): 0 without
+#: prop wash, the paper's model.
+PROP_WASH_NAMES: tuple[str, ...] = ("kappa", "K_muT")
+
+
+#: Order of the coefficient vector ``c`` (12,) used by the CasADi functions and passed
+#: between the blocks: :data:`COEFF_NAMES` then :data:`PROP_WASH_NAMES`.
+MODEL_NAMES: tuple[str, ...] = COEFF_NAMES + PROP_WASH_NAMES
 
 
 #: Units of the coefficients (SI).
 COEFF_UNITS: dict[str, str] = {
     "m": "kg", "I_xx": "kg*m**2", "I_yy": "kg*m**2", "I_zz": "kg*m**2", "lT_y": "m",
     "K_L": "kg/m", "K_D": "kg/m", "K_phi": "kg", "K_theta": "kg", "K_psi": "kg",
+    "kappa": "m/kg", "K_muT": "m",
 }
 
 
@@ -44,7 +56,7 @@ _STRICTLY_POSITIVE = ("m", "I_xx", "I_yy", "I_zz", "lT_y", "K_L", "K_phi", "K_th
 
 # K_psi (yaw per differential elevon) may take either sign: AVL gives a small adverse
 # (negative) value for some planforms, and the allocation only uses K_psi / K_phi.
-_NON_NEGATIVE = ("K_D",)
+_NON_NEGATIVE = ("K_D", "kappa")
 
 
 @dataclass(frozen=True)
@@ -63,6 +75,11 @@ class LFCoefficients:
         Lift and drag coefficients of Eq. (forces) [kg/m].
     K_phi, K_theta, K_psi : float
         Roll, pitch and yaw control-moment coefficients of Eq. (forces) [kg].
+    kappa : float
+        Prop wash: each elevon's ``v_x |v|`` grows by ``kappa`` times the thrust of the
+        propeller in front of it [m/kg] (0: the paper's model; see :func:`lf_torque`).
+    K_muT : float
+        Prop wash: pitching moment (nose down) per newton of total thrust [m].
     """
 
     m: float
@@ -75,6 +92,8 @@ class LFCoefficients:
     K_phi: float
     K_theta: float
     K_psi: float
+    kappa: float = 0.0
+    K_muT: float = 0.0
 
     @classmethod
     def from_mapping(cls, d: Mapping[str, Any], allow_extra: bool = False) -> "LFCoefficients":
@@ -83,7 +102,8 @@ class LFCoefficients:
         Parameters
         ----------
         d : mapping
-            ``m I_xx I_yy I_zz lT_y K_L K_D K_phi K_theta K_psi`` (SI).
+            ``m I_xx I_yy I_zz lT_y K_L K_D K_phi K_theta K_psi`` (SI), optionally the
+            prop-wash ``kappa`` and ``K_muT`` (default 0).
         allow_extra : bool
             Ignore other keys instead of refusing them (default False).
 
@@ -96,22 +116,24 @@ class LFCoefficients:
         ------
         BadInputError
             A key is missing or unknown, a value is not a finite number, or breaks
-            ``m, I, lT_y, K_L, K_phi, K_theta > 0`` or ``K_D >= 0`` (``K_psi`` may
-            take either sign).
+            ``m, I, lT_y, K_L, K_phi, K_theta > 0`` or ``K_D, kappa >= 0`` (``K_psi``
+            and ``K_muT`` may take either sign).
         """
         if not isinstance(d, Mapping):
             raise BadInputError("low-fidelity coefficients must be a JSON object / mapping")
         missing = [n for n in COEFF_NAMES if n not in d]
         if missing:
             raise BadInputError(f"missing low-fidelity coefficient(s): {', '.join(missing)}")
-        extra = sorted(set(d) - set(COEFF_NAMES))
+        extra = sorted(set(d) - set(MODEL_NAMES))
         if extra and not allow_extra:
             raise BadInputError(
                 f"unknown low-fidelity coefficient(s): {', '.join(map(str, extra))} "
-                f"(expected {' '.join(COEFF_NAMES)})"
+                f"(expected {' '.join(COEFF_NAMES)}, optionally {' '.join(PROP_WASH_NAMES)})"
             )
         vals: dict[str, float] = {}
-        for n in COEFF_NAMES:
+        for n in MODEL_NAMES:
+            if n not in d:  # an optional prop-wash coefficient
+                continue
             v = d[n]
             if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
                 raise BadInputError(f"low-fidelity coefficient {n} must be a number, got {v!r}")
@@ -133,21 +155,32 @@ class LFCoefficients:
             raise BadInputError(f"no paper coefficients for {name!r}; use baseline or design1")
         return cls.from_mapping({n: tab[name][n] for n in COEFF_NAMES})
 
+    @property
+    def has_prop_wash(self) -> bool:
+        """True when a prop-wash coefficient is non-zero."""
+        return self.kappa != 0.0 or self.K_muT != 0.0
+
     def to_dict(self) -> dict[str, float]:
-        """Return the coefficients as a plain dictionary (SI)."""
-        return {k: float(v) for k, v in asdict(self).items()}
+        """Return the coefficients as a plain dictionary (SI).
+
+        The keys are :data:`COEFF_NAMES`, and :data:`PROP_WASH_NAMES` when the model
+        has prop wash (so a model without it writes what it always wrote).
+        """
+        names = MODEL_NAMES if self.has_prop_wash else COEFF_NAMES
+        return {k: float(v) for k, v in asdict(self).items() if k in names}
 
     def to_array(self) -> np.ndarray:
-        """Return the coefficients as a (10,) array in :data:`COEFF_NAMES` order."""
-        return np.array([getattr(self, n) for n in COEFF_NAMES], dtype=float)
+        """Return the coefficients as a (12,) array in :data:`MODEL_NAMES` order."""
+        return np.array([getattr(self, n) for n in MODEL_NAMES], dtype=float)
 
     @classmethod
     def from_array(cls, arr: np.ndarray) -> "LFCoefficients":
-        """Inverse of :meth:`to_array` (validated)."""
+        """Inverse of :meth:`to_array` (validated); 10 entries: no prop wash."""
         arr = np.asarray(arr, dtype=float).reshape(-1)
-        if arr.size != len(COEFF_NAMES):
-            raise BadInputError(f"expected {len(COEFF_NAMES)} coefficients, got {arr.size}")
-        return cls.from_mapping(dict(zip(COEFF_NAMES, arr.tolist())))
+        if arr.size not in (len(COEFF_NAMES), len(MODEL_NAMES)):
+            raise BadInputError(f"expected {len(MODEL_NAMES)} (or {len(COEFF_NAMES)}) "
+                                f"coefficients, got {arr.size}")
+        return cls.from_mapping(dict(zip(MODEL_NAMES, arr.tolist())))
 
 
 def rotation_matrix(q: np.ndarray) -> np.ndarray:
@@ -239,6 +272,63 @@ def _inertia(c: LFCoefficients) -> np.ndarray:
     return np.array([c.I_xx, c.I_yy, c.I_zz])
 
 
+def lf_torque(vxs, t1, t2, d1, d2, k_phi, k_theta, k_psi, lt_y, kappa, k_mut):
+    """Torque of Eq. (forces) with prop wash, written once for numpy and CasADi.
+
+    Each elevon sees ``w_i = v_x |v| + kappa T_j``, ``T_j`` the thrust of the
+    propeller in front of it (``w_1 = vxs + kappa T2``: the right elevon behind the
+    right propeller; ``w_2 = vxs + kappa T1``), and the immersed wing strip adds
+    ``K_muT (T1 + T2)`` about body y (:mod:`~daimyo_mdao.components.aero.prop_wash`)::
+
+        tau_x = K_phi (w_2 d_2 - w_1 d_1)
+        tau_y = K_theta (w_1 d_1 + w_2 d_2) + K_muT (T_1 + T_2)
+        tau_z = K_psi (w_2 d_2 - w_1 d_1) + lT_y (T_2 - T_1)
+
+    The slipstream terms are added to the paper's expressions as they are, so
+    ``kappa = K_muT = 0`` gives the paper's torques to the last bit.
+
+    Parameters
+    ----------
+    vxs : array_like or casadi.SX
+        ``v_x |v|`` of the body-frame air velocity [m^2/s^2].
+    t1, t2, d1, d2 : array_like or casadi.SX
+        Thrusts [N] and elevons [rad].
+    k_phi, k_theta, k_psi, lt_y, kappa, k_mut : float or casadi.SX
+        Coefficients (:class:`LFCoefficients`).
+
+    Returns
+    -------
+    tuple
+        ``(tau_x, tau_y, tau_z)`` [N m], each shaped as the inputs.
+    """
+    anti = kappa * (t1 * d2 - t2 * d1)     # slipstream part of w_2 d_2 - w_1 d_1
+    sym = kappa * (t2 * d1 + t1 * d2)      # slipstream part of w_1 d_1 + w_2 d_2
+    tau_x = k_phi * vxs * (d2 - d1) + k_phi * anti
+    tau_y = k_theta * vxs * (d1 + d2) + k_theta * sym + k_mut * (t1 + t2)
+    tau_z = k_psi * vxs * (d2 - d1) + k_psi * anti + lt_y * (t2 - t1)
+    return tau_x, tau_y, tau_z
+
+
+def lf_elevons(tau_x, tau_y, thrust, t1, t2, vxs, k_phi, k_theta, kappa, k_mut):
+    """Elevons that produce a roll and pitch torque: :func:`lf_torque` inverted.
+
+    With the thrusts known (the allocation's differential thrust does not involve
+    the elevons), ``w_2 d_2 - w_1 d_1 = tau_x / K_phi`` and ``w_1 d_1 + w_2 d_2 =
+    (tau_y - K_muT T) / K_theta`` give ``d_1`` and ``d_2``; written once for numpy and
+    CasADi (``kappa = K_muT = 0``: the paper's Eq. invDyn to the last bit).
+
+    Returns
+    -------
+    tuple
+        ``(delta1, delta2)`` [rad].
+    """
+    rx = tau_x / k_phi
+    ry = (tau_y - k_mut * thrust) / k_theta
+    w1 = vxs + kappa * t2
+    w2 = vxs + kappa * t1
+    return (ry - rx) / (2 * w1), (rx + ry) / (2 * w2)
+
+
 def lf_force_torque(
     xi: np.ndarray, u: np.ndarray, c: LFCoefficients, wind: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -273,14 +363,8 @@ def lf_force_torque(
     f_loc = np.stack(
         [t1 + t2 - c.K_D * vxs, np.zeros_like(vxs), -c.K_L * v_loc[..., 2] * speed], axis=-1
     )
-    tau = np.stack(
-        [
-            c.K_phi * vxs * (d2 - d1),
-            c.K_theta * vxs * (d1 + d2),
-            c.K_psi * vxs * (d2 - d1) + c.lT_y * (t2 - t1),
-        ],
-        axis=-1,
-    )
+    tau = np.stack(lf_torque(vxs, t1, t2, d1, d2, c.K_phi, c.K_theta, c.K_psi, c.lT_y,
+                             c.kappa, c.K_muT), axis=-1)
     f_glob = np.einsum("...ij,...j->...i", r, f_loc)
     return f_glob, tau
 

@@ -39,7 +39,7 @@ from daimyo_mdao.components.constants import G
 from daimyo_mdao.components.trajectory.bspline import N_BASIS, BSplineBasis
 from daimyo_mdao.components.trajectory.flat_casadi import evaluate_flat_map
 from daimyo_mdao.components.trajectory.flat_maps import branch_for
-from daimyo_mdao.components.trajectory.lf_model import COEFF_NAMES, LFCoefficients
+from daimyo_mdao.components.trajectory.lf_model import MODEL_NAMES, LFCoefficients
 
 #: Cost weights of Eq. (l_OCP): snap, yaw acceleration, thrust.
 W_SNAP: float = 1e-8
@@ -154,7 +154,7 @@ class FlatnessComp(om.ExplicitComponent):
         self.add_input("flat_derivs", val=np.zeros((5, n, 4)),
                        desc="Flat output and its time derivatives (see FlatBSplineComp)")
         self.add_input("c", val=LFCoefficients.from_paper().to_array(),
-                       desc="Low-fidelity coefficients " + " ".join(COEFF_NAMES) + " (SI)")
+                       desc="Low-fidelity coefficients " + " ".join(MODEL_NAMES) + " (SI)")
         self.add_output("q", val=np.zeros((n, 3)), units="rad", desc="Attitude (psi, phi, theta)")
         self.add_output("q_dot", val=np.zeros((n, 3)), units="rad/s",
                         desc="Attitude rates (psi_dot, phi_dot, theta_dot)")

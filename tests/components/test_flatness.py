@@ -290,12 +290,13 @@ def test_flat_map_jacobian_matches_finite_differences():
     assert np.allclose(jac, num, rtol=1e-5, atol=1e-6)
     carr = C.to_array()
     num_c = np.zeros_like(jac_c)
-    for k in range(10):
-        dc = np.zeros(10)
+    for k in range(len(COEFF_NAMES)):  # the prop-wash columns: tests/components/test_prop_wash.py
+        dc = np.zeros(carr.size)
         dc[k] = 1e-6 * carr[k]
         num_c[:, k] = (np.asarray(fj(zc, carr + dc, 1.0)[0]).ravel()
                        - np.asarray(fj(zc, carr - dc, 1.0)[0]).ravel()) / (2 * dc[k])
-    assert np.allclose(jac_c, num_c, rtol=1e-5, atol=1e-5)
+    k = len(COEFF_NAMES)
+    assert np.allclose(jac_c[:, :k], num_c[:, :k], rtol=1e-5, atol=1e-5)
     # the vectorised evaluation returns the same per node
     zs = np.stack([zc, zc, zc + 0.1])
     o, j, jc = evaluate_flat_map(zs, C, np.array([1.0, -1.0, 1.0]), with_jac=True)
