@@ -25,6 +25,7 @@ not exist); see :func:`emulator_check`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -146,12 +147,16 @@ def emulator(models: DesignModels, aero: str = "hf", disturbances: Any = None,
     Emulator
     """
     from daimyo_mdao.components.flight.emulator import build_emulator
+    from daimyo_mdao.components.flight.emulator_comp import slipstream_for
 
     if aero not in ("hf", "lf"):
         raise BadInputError(f"aero must be 'hf' or 'lf', got {aero!r}")
     problem = ProblemSpec.paper() if problem is None else problem
     hf = aero == "hf"
-    return build_emulator(models.coefficients, models.airframe,
+    wash = slipstream_for(models.coefficients, problem.prop_wash, aero, models.aero.delta_star,
+                          models.aero.CL_delta, models.aero.surrogates.S)
+    airframe = dataclasses.replace(models.airframe, prop_wash=wash)
+    return build_emulator(models.coefficients, airframe,
                           models.aero.surrogates if hf else None, models.aero if hf else None,
                           problem.disturbances if disturbances is None else disturbances,
                           emulator_settings(problem))

@@ -19,6 +19,7 @@ replaced by an independent variable ``tuning.gains``).
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import time
 from dataclasses import dataclass, field
@@ -30,15 +31,25 @@ import openmdao.api as om
 from daimyo_mdao import mpi
 from daimyo_mdao.components.aero.comp import AVLAeroComp
 from daimyo_mdao.components.aero.options import AeroOptions
+from daimyo_mdao.components.aero.prop_wash import PropWash, PropWashComp
 from daimyo_mdao.components.aero.surrogates import surrogate_array_shapes
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, GAIN_NAMES
 from daimyo_mdao.components.flight.controller import TRIM_INPUTS
 from daimyo_mdao.components.flight.disturbances import Disturbances
-from daimyo_mdao.components.flight.emulator_comp import REFERENCE_KEYS, EmulatorComp
+from daimyo_mdao.components.flight.emulator_comp import (
+    PROP_WASH_INPUTS,
+    REFERENCE_KEYS,
+    EmulatorComp,
+    slipstream_for,
+)
 from daimyo_mdao.components.flight.emulator_types import EmulatorSettings, FlightResult
 from daimyo_mdao.components.flight.tuning import TuningSettings, tuning_subproblem
 from daimyo_mdao.components.geometry.comp import GeometryMassComp
-from daimyo_mdao.components.trajectory.lf_model import COEFF_NAMES, LFCoefficients
+from daimyo_mdao.components.trajectory.lf_model import (
+    COEFF_UNITS,
+    MODEL_NAMES,
+    LFCoefficients,
+)
 from daimyo_mdao.components.trajectory.mission_groups import MissionBCGroup, MissionOCPGroup
 from daimyo_mdao.components.trajectory.reference import ReferenceTrajectory
 from daimyo_mdao.errors import BadInputError
@@ -64,27 +75,25 @@ _GEOMETRY_TO_AERO = ("x_le", "y_le", "z_le", "chord", "twist", "S", "b", "c", "x
 
 
 class LFCoefficientsComp(om.ExplicitComponent):
-    """Assemble the low-fidelity coefficient vector (``COEFF_NAMES`` order) of a design.
+    """Assemble the low-fidelity coefficient vector (``MODEL_NAMES`` order) of a design.
 
-    Mass properties come from the geometry block, the phi-theory K's from AVL.
+    Mass properties come from the geometry block, the phi-theory K's from AVL, the
+    prop wash's ``kappa`` and ``K_muT`` from ``aero.wash`` (0 without prop wash).
     """
-
-    _UNITS = {"m": "kg", "I_xx": "kg*m**2", "I_yy": "kg*m**2", "I_zz": "kg*m**2",
-              "lT_y": "m", "K_L": "kg/m", "K_D": "kg/m", "K_phi": "kg", "K_theta": "kg",
-              "K_psi": "kg"}
 
     def setup(self):
         """Declare one input per coefficient and the stacked vector."""
-        for n in COEFF_NAMES:
-            self.add_input(n, val=1.0, units=self._UNITS[n], desc=f"Low-fidelity coefficient {n}")
-        self.add_output("lf_coefficients", val=np.ones(len(COEFF_NAMES)),
-                        desc="m I_xx I_yy I_zz lT_y K_L K_D K_phi K_theta K_psi (SI)")
-        for i, n in enumerate(COEFF_NAMES):
+        for n in MODEL_NAMES:
+            self.add_input(n, val=0.0 if n in ("kappa", "K_muT") else 1.0,
+                           units=COEFF_UNITS[n], desc=f"Low-fidelity coefficient {n}")
+        self.add_output("lf_coefficients", val=np.ones(len(MODEL_NAMES)),
+                        desc=" ".join(MODEL_NAMES) + " (SI)")
+        for i, n in enumerate(MODEL_NAMES):
             self.declare_partials("lf_coefficients", n, rows=[i], cols=[0], val=1.0)
 
     def compute(self, inputs, outputs):
         """Stack the inputs; a non-physical set (no control authority) fails the design."""
-        values = {n: float(inputs[n][0]) for n in COEFF_NAMES}
+        values = {n: float(inputs[n][0]) for n in MODEL_NAMES}
         try:
             LFCoefficients.from_mapping(values)
         except BadInputError as exc:
@@ -92,7 +101,7 @@ class LFCoefficientsComp(om.ExplicitComponent):
                 f"{self.pathname}: the design's low-fidelity model is not physical ({exc}); "
                 "e.g. an elevon without pitch or roll authority"
             ) from None
-        outputs["lf_coefficients"] = [values[n] for n in COEFF_NAMES]
+        outputs["lf_coefficients"] = [values[n] for n in MODEL_NAMES]
 
 
 # ------------------------------------------------------------------------ settings
@@ -117,7 +126,7 @@ def tuning_settings(problem: ProblemSpec, budget: Budget, seed: int,
         disturbances=problem.disturbances if disturbances is None else disturbances,
         emulator=emulator_settings(problem), n_initial=budget.tuning_initial,
         max_iterations=budget.tuning_iterations, stop_fraction=budget.stop_fraction,
-        bo_seed=seed, gain_lower=lower, gain_upper=upper,
+        bo_seed=seed, gain_lower=lower, gain_upper=upper, prop_wash=problem.prop_wash,
     )
 
 
@@ -152,6 +161,13 @@ def add_geometry_and_aero(group: om.Group, problem: ProblemSpec, options: AeroOp
         group.connect(f"geometry.{n}", f"aero.lf.{n}")
     for n in ("K_L", "K_D", "K_phi", "K_theta", "K_psi"):
         group.connect(f"aero.{n}", f"aero.lf.{n}")
+    grp.add_subsystem("wash", PropWashComp(prop_wash=problem.prop_wash))
+    for n in ("K_theta", "trim_slope", "alpha_star", "incidence"):
+        group.connect(f"aero.{n}", f"aero.wash.{n}")
+    for n in ("chord", "y_le"):
+        group.connect(f"geometry.{n}", f"aero.wash.{n}")
+    for n in ("kappa", "K_muT"):
+        group.connect(f"aero.wash.{n}", f"aero.lf.{n}")
 
 
 def add_reference_thrust(group: om.Group, missions: Sequence[str]) -> None:
@@ -248,7 +264,7 @@ class DesignEvaluationGroup(om.Group):
             missions=names, mission_ids=problem.mission_ids, n_nodes=n_nodes,
             n_samples=budget.n_samples, seed=seed, aero=aero, surrogate_shapes=shapes,
             disturbances=dist, settings=emulator_settings(problem),
-            record=self.options["record_flights"]))
+            record=self.options["record_flights"], prop_wash=problem.prop_wash))
         self.add_subsystem("up", MonteCarloUPComp(n_samples=budget.n_samples, units="N*s"),
                            promotes_outputs=[("mean", OBJECTIVES[0]),
                                              ("variance", OBJECTIVES[1])])
@@ -257,7 +273,7 @@ class DesignEvaluationGroup(om.Group):
             self.connect("geometry.m", f"{target}.mass")
             self.connect("geometry.inertia", f"{target}.inertia")
             self.connect("geometry.lT_y", f"{target}.lT_y")
-            for name in TRIM_INPUTS:
+            for name in (*TRIM_INPUTS, *PROP_WASH_INPUTS):
                 self.connect(f"aero.{name}", f"{target}.{name}")
             for key in shapes or {}:
                 self.connect(f"aero.surr_{key}", f"{target}.surr_{key}")
@@ -325,6 +341,8 @@ class DesignEvaluation:
         ``n_candidates``, ``n_failed_candidates``, ``fcp_mean`` of the tuning.
     seconds : float
         Wall time.
+    prop_wash : PropWash
+        The problem's prop-wash settings (the flown slipstream, :meth:`airframe_for`).
     """
 
     design: dict
@@ -341,6 +359,7 @@ class DesignEvaluation:
     flights: FlightResult | None = None
     tuning: dict | None = None
     seconds: float = float("nan")
+    prop_wash: PropWash = PropWash()
 
     @property
     def geometry_values(self) -> dict[str, Any]:
@@ -351,9 +370,22 @@ class DesignEvaluation:
     @property
     def airframe(self) -> Any:
         """The flown vehicle (:class:`~daimyo_mdao.components.flight.emulator_types.Airframe`)."""
+        return self.airframe_for("hf")
+
+    def airframe_for(self, aero: str = "hf") -> Any:
+        """Return the vehicle the ``flight`` block flies with the plant ``aero`` ("hf", "lf").
+
+        Mass properties of the geometry block and, with prop wash, the slipstream
+        of :func:`~daimyo_mdao.components.flight.emulator_comp.slipstream_for`.
+        """
         from daimyo_mdao.components.flight.emulator_types import Airframe
 
-        return Airframe.from_geometry(self.geometry_values)
+        frame = Airframe.from_geometry(self.geometry_values)
+        if self.coefficients is None or self.aero is None:
+            return frame
+        wash = slipstream_for(self.coefficients, self.prop_wash, aero, self.aero.delta_star,
+                              self.aero.CL_delta, self.aero.surrogates.S)
+        return dataclasses.replace(frame, prop_wash=wash)
 
 
 class Evaluator:
@@ -458,7 +490,8 @@ class Evaluator:
         return DesignEvaluation(design=design, success=ok, stage=stage, error=error, mean=mean,
                                 variance=variance, gains=gains, geometry=geometry, aero=aero,
                                 coefficients=coefficients, references=refs, flights=flights,
-                                tuning=tuning, seconds=seconds)
+                                tuning=tuning, seconds=seconds,
+                                prop_wash=self.problem.prop_wash)
 
 
 def lf_coefficients_for_design(design: Mapping[str, float], problem: ProblemSpec | None = None,

@@ -6,7 +6,9 @@
     [problem]                  name, mass_model ("physical" or "paper"), airfoil ("" = MH45)
     [design_variables.<name>]  lower, upper and, to hold it, fixed = <value>  (12 tables)
     [vehicle]                  foam_density, section_area_ratio, avionics_mass,
-                               propulsion_mass, thrust_min, thrust_max, elevon_limit
+                               propulsion_mass, thrust_min, thrust_max, elevon_limit,
+                               prop_wash (true/false), propeller_diameter,
+                               immersed_span_fraction, wake_factor
     [missions.<name>]          description, path ("hermite" or "arc"), p_in, v_in,
                                p_out, v_out, psi_in, psi_out, bank, altitude
     [missions.<name>.free.<entry>]  lower, upper, initial, units, desc
@@ -29,6 +31,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from daimyo_mdao.components.aero.prop_wash import PropWash
 from daimyo_mdao.components.constants import ActuatorLimits
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, GAIN_NAMES, VariableSpec
 from daimyo_mdao.components.flight.disturbances import Disturbances
@@ -43,6 +46,8 @@ __all__ = ["load_problem", "problem_from_dict", "problem_to_dict", "to_toml", "w
 _TOP = ("problem", "design_variables", "vehicle", "missions", "disturbances", "gains", "budget",
         "baseline")
 _MASS = ("foam_density", "section_area_ratio", "avionics_mass", "propulsion_mass")
+#: ``[vehicle]`` keys of the prop wash (``PropWash`` fields; the switch is ``prop_wash``).
+_PROP_WASH = ("propeller_diameter", "immersed_span_fraction", "wake_factor")
 _MISSION_ANGLES = ("psi_in", "psi_out", "bank")
 _ANGLE_DISTURBANCES = ("initial_attitude", "noise_attitude")
 
@@ -83,7 +88,9 @@ def problem_to_dict(spec: ProblemSpec) -> dict[str, Any]:
         "design_variables": dvs,
         "vehicle": {**{k: getattr(spec.mass, k) for k in _MASS},
                     "thrust_min": spec.limits.thrust_min, "thrust_max": spec.limits.thrust_max,
-                    "elevon_limit": _deg(spec.limits.elevon)},
+                    "elevon_limit": _deg(spec.limits.elevon),
+                    "prop_wash": spec.prop_wash.enabled,
+                    **{k: getattr(spec.prop_wash, k) for k in _PROP_WASH}},
         "missions": missions,
         "disturbances": dist,
         "gains": {g.name: {"lower": g.lower, "upper": g.upper} for g in spec.gains},
@@ -237,6 +244,19 @@ def _mission(name: str, t: Any, base: MissionSpec | None) -> MissionSpec:
         free=free, bank=bank, altitude=_num(t, "altitude", where, get("altitude", 0.0)))
 
 
+def _prop_wash(table: dict[str, Any], base: PropWash) -> PropWash:
+    """Read the ``[vehicle]`` prop-wash switch and parameters (missing ones keep ``base``'s)."""
+    enabled = table.get("prop_wash", base.enabled)
+    if not isinstance(enabled, bool):
+        raise BadInputError(f"problem file: [vehicle] prop_wash must be true or false, "
+                            f"got {enabled!r}")
+    vals = {k: _num(table, k, "vehicle", getattr(base, k)) for k in _PROP_WASH}
+    try:
+        return PropWash(enabled=enabled, **vals)
+    except BadInputError as exc:
+        raise BadInputError(f"problem file: [vehicle] {exc}") from None
+
+
 def problem_from_dict(data: dict[str, Any], base: ProblemSpec | None = None) -> ProblemSpec:
     """Build a problem from the file's tables; missing entries keep ``base``'s (the paper's).
 
@@ -266,12 +286,14 @@ def problem_from_dict(data: dict[str, Any], base: ProblemSpec | None = None) -> 
         fixed = base.fixed
     gains, _ = _bounded(_table(data, "gains", "gains"), base.gains, "gains", allow_fixed=False)
     v = _table(data, "vehicle", "vehicle")
-    _keys(v, (*_MASS, "thrust_min", "thrust_max", "elevon_limit"), "vehicle")
+    _keys(v, (*_MASS, "thrust_min", "thrust_max", "elevon_limit", "prop_wash", *_PROP_WASH),
+          "vehicle")
     mass = MassParameters(**{k: _num(v, k, "vehicle", getattr(base.mass, k)) for k in _MASS})
     limits = ActuatorLimits(
         thrust_min=_num(v, "thrust_min", "vehicle", base.limits.thrust_min),
         thrust_max=_num(v, "thrust_max", "vehicle", base.limits.thrust_max),
         elevon=math.radians(_num(v, "elevon_limit", "vehicle", math.degrees(base.limits.elevon))))
+    prop_wash = _prop_wash(v, base.prop_wash)
     ms = _table(data, "missions", "missions")
     known = {m.name: m for m in base.missions}
     missions = (tuple(_mission(n, t, known.get(n)) for n, t in ms.items()) if ms
@@ -297,7 +319,8 @@ def problem_from_dict(data: dict[str, Any], base: ProblemSpec | None = None) -> 
         name=_str(p, "name", "problem", base.name), variables=variables, fixed=fixed,
         mass_model=_str(p, "mass_model", "problem", base.mass_model), mass=mass, limits=limits,
         airfoil_file=airfoil or None, missions=missions,
-        disturbances=Disturbances(**dist_vals), gains=gains, budget=budget, baseline=baseline)
+        disturbances=Disturbances(**dist_vals), gains=gains, budget=budget, baseline=baseline,
+        prop_wash=prop_wash)
 
 
 def load_problem(path: str | Path) -> ProblemSpec:

@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
+from daimyo_mdao.components.aero.prop_wash import PropWash
 from daimyo_mdao.components.constants import PAPER_LIMITS, ActuatorLimits
 from daimyo_mdao.components.design import (
     DESIGN_VARIABLE_NAMES,
@@ -116,6 +117,9 @@ class ProblemSpec:
     baseline : tuple of (str, float)
         The reference design every run evaluates first and compares its Pareto designs
         with (default: the paper's baseline); within the bounds.
+    prop_wash : PropWash
+        The switch and the parameters of the propellers' slipstream over the elevons
+        (:mod:`~daimyo_mdao.components.aero.prop_wash`; default off: the paper's model).
     """
 
     name: str = "daimyo_tailsitter"
@@ -130,6 +134,7 @@ class ProblemSpec:
     gains: tuple[VariableSpec, ...] = tuple(GAINS[n] for n in GAIN_NAMES)
     budget: Budget = field(default_factory=Budget.quick)
     baseline: tuple[tuple[str, float], ...] = tuple(preset_design("baseline").items())
+    prop_wash: PropWash = PropWash()
 
     def __post_init__(self) -> None:
         """Validate the whole problem (one ``BadInputError`` naming the first fault)."""
@@ -168,6 +173,8 @@ class ProblemSpec:
             self.validate_design(self.with_design(base))
         except BadInputError as exc:
             raise BadInputError(f"baseline design: {exc}") from None
+        if not isinstance(self.prop_wash, PropWash):
+            raise BadInputError("ProblemSpec.prop_wash must be a PropWash")
         if tuple(g.name for g in self.gains) != GAIN_NAMES:
             raise BadInputError(f"the gains must be the six of the controller, in order: "
                                 f"{', '.join(GAIN_NAMES)}")
@@ -237,6 +244,12 @@ class ProblemSpec:
             raise BadInputError(f"unknown mission(s) {', '.join(missing)}; the problem has "
                                 f"{', '.join(known)}")
         return self.replace(missions=tuple(known[n] for n in names))
+
+    def with_prop_wash(self, enabled: bool | None) -> "ProblemSpec":
+        """Return the problem with the prop-wash switch set (None: unchanged)."""
+        if enabled is None or bool(enabled) == self.prop_wash.enabled:
+            return self
+        return self.replace(prop_wash=self.prop_wash.switched(bool(enabled)))
 
     def replace(self, **changes: Any) -> "ProblemSpec":
         """Return a copy with some fields changed (validated again)."""

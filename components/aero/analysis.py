@@ -174,6 +174,11 @@ class AeroResult:
         """Return the scalar results of :data:`SCALAR_OUTPUTS`."""
         return {n: float(getattr(self, n)) for n in SCALAR_OUTPUTS}
 
+    @property
+    def CL_delta(self) -> float:
+        """AVL's ``dCL / dsym`` at the operating point [1/rad] (the prop wash's elevon lift)."""
+        return float(self.details["control_derivatives"]["dCL/dsym"])
+
     def lf_coefficients_mapping(self) -> dict[str, float]:
         """Return the aerodynamic phi-theory coefficients ``K_L ... K_psi``."""
         return {n: float(getattr(self, n)) for n in ("K_L", "K_D", "K_phi", "K_theta", "K_psi")}

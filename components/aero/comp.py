@@ -72,6 +72,9 @@ class AVLAeroComp(om.ExplicitComponent):
         for n in SCALAR_OUTPUTS:
             units, desc = SCALAR_META[n]
             self.add_output(n, val=0.0, units=units, desc=desc)
+        self.add_output("CL_delta", val=0.0, units="1/rad",
+                        desc="Lift per radian of symmetric elevon dCL/dsym at the operating "
+                             "point (the prop wash's elevon lift)")
         for n, shape in surrogate_array_shapes(opts).items():
             self.add_output(f"surr_{n}", val=np.zeros(shape),
                             desc=f"HF surrogate array {n} (see AeroSurrogates.to_arrays)")
@@ -99,6 +102,7 @@ class AVLAeroComp(om.ExplicitComponent):
         self.last_result = res
         for n, v in res.scalars().items():
             outputs[n] = v
+        outputs["CL_delta"] = res.CL_delta
         for n, arr in res.surrogates.to_arrays().items():
             outputs[f"surr_{n}"] = arr
 

@@ -74,13 +74,23 @@ def add_problem_option(parser: argparse.ArgumentParser) -> None:
                              "from); default: the paper's tail-sitter")
 
 
+#: Help of ``--prop-wash on|off`` (``daimyo fly``, ``daimyo run``).
+PROP_WASH_HELP = ("model the propellers' slipstream over the elevons (on) or not (off, the "
+                  "paper's model); default: the problem file's [vehicle] prop_wash (off)")
+
+
 def problem_of(args: argparse.Namespace) -> Any:
-    """Return the problem of ``--problem`` (the paper's without it); bad files are bad input."""
+    """Return the problem of ``--problem`` (the paper's without it); bad files are bad input.
+
+    A ``--prop-wash on|off`` of the command sets the problem's prop-wash switch.
+    """
     from daimyo_mdao.problems.problem_file import load_problem
     from daimyo_mdao.problems.problem_spec import ProblemSpec
 
     path = getattr(args, "problem", None)
-    return ProblemSpec.paper() if path is None else load_problem(path)
+    problem = ProblemSpec.paper() if path is None else load_problem(path)
+    switch = getattr(args, "prop_wash", None)
+    return problem if switch is None else problem.with_prop_wash(switch == "on")
 
 
 def budget_of(spec: str, problem: Any) -> Any:

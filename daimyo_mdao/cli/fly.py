@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from daimyo_mdao.cli.common import (
+    PROP_WASH_HELP,
     add_design_option,
     add_json_option,
     add_problem_option,
@@ -62,6 +63,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tune", action="store_true",
                    help="tune the gains first (FCP, Bayesian optimisation); --gains is unused")
     add_problem_option(p)
+    p.add_argument("--prop-wash", choices=("on", "off"), default=None, help=PROP_WASH_HELP)
     p.add_argument("--budget", default="paper", metavar="quick|paper|tiny|problem|FILE",
                    help="settings of the design evaluation (aero DoE, trajectory nodes, "
                         "samples, tuning budget): a named budget, 'problem' (the problem "

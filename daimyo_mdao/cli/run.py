@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from daimyo_mdao.cli.common import add_problem_option, budget_of, problem_of
+from daimyo_mdao.cli.common import PROP_WASH_HELP, add_problem_option, budget_of, problem_of
 
 
 def _seed(text: str) -> int:
@@ -43,6 +43,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                "--budget quick --out out/ (under MPI: .venv/bin/mpiexec -n 2 .venv/bin/daimyo "
                "run ...)")
     add_run_options(p)
+    p.add_argument("--prop-wash", choices=("on", "off"), default=None, help=PROP_WASH_HELP)
     p.set_defaults(run=run)
     r = sub.add_parser(
         "report", help="plots and summary from a recorded run folder",
@@ -60,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     problem = problem_of(args)
     budget = budget_of(args.budget or ("problem" if args.problem else "quick"), problem)
     return run_daimyo(budget, Path(args.out), seed=args.seed, resume=args.resume,
-                      problem=problem if args.problem else None)
+                      problem=problem if args.problem or args.prop_wash else None)
 
 
 def run_report(args: argparse.Namespace) -> int:
