@@ -156,16 +156,16 @@ def add_geometry_and_aero(group: om.Group, problem: ProblemSpec, options: AeroOp
     group.connect("f_con", "aero.avl.f_con")
     if not lf_coefficients:
         return
-    grp.add_subsystem("lf", LFCoefficientsComp(), promotes_outputs=["lf_coefficients"])
-    for n in ("m", "I_xx", "I_yy", "I_zz", "lT_y"):
-        group.connect(f"geometry.{n}", f"aero.lf.{n}")
-    for n in ("K_L", "K_D", "K_phi", "K_theta", "K_psi"):
-        group.connect(f"aero.{n}", f"aero.lf.{n}")
     grp.add_subsystem("wash", PropWashComp(prop_wash=problem.prop_wash))
     for n in ("K_theta", "trim_slope", "alpha_star", "incidence"):
         group.connect(f"aero.{n}", f"aero.wash.{n}")
     for n in ("chord", "y_le"):
         group.connect(f"geometry.{n}", f"aero.wash.{n}")
+    grp.add_subsystem("lf", LFCoefficientsComp(), promotes_outputs=["lf_coefficients"])
+    for n in ("m", "I_xx", "I_yy", "I_zz", "lT_y"):
+        group.connect(f"geometry.{n}", f"aero.lf.{n}")
+    for n in ("K_L", "K_D", "K_phi", "K_theta", "K_psi"):
+        group.connect(f"aero.{n}", f"aero.lf.{n}")
     for n in ("kappa", "K_muT"):
         group.connect(f"aero.wash.{n}", f"aero.lf.{n}")
 

@@ -182,6 +182,8 @@ def thrust_moment_coefficient(kappa: float, K_theta: float, trim_slope: float,
     The pitching moment about body y (positive nose down) per newton of thrust of
     the wing strip immersed in the slipstream at zero lift (see the module notes).
     """
+    if kappa == 0.0:  # no prop wash: exactly 0 (not -0.0)
+        return 0.0
     return kappa * K_theta * trim_slope * (alpha_star - incidence) * outer_fraction
 
 

@@ -37,6 +37,20 @@ from daimyo_mdao.components.trajectory.lf_model import (
 N_COEFF: int = len(MODEL_NAMES)
 
 
+#: Added to ``|v|^2`` under the square root of the airspeed: below the resolution of any
+#: airspeed above 1e-92 m/s (the sum rounds back to ``|v|^2``: the values are bit for bit
+#: those of ``sqrt(|v|^2)``), it keeps the chain-rule derivatives of ``|v|`` (``v / |v|``,
+#: ``1 / |v|^3``) finite at zero airspeed, where the phi-theory terms ``v_i |v|`` are
+#: continuously differentiable and the factors of ``v`` send those derivatives to 0 (hover
+#: with prop wash).
+SPEED_FLOOR_SQ: float = 1e-200
+
+
+def _speed(v):
+    """Airspeed ``|v|`` of a CasADi vector, finite derivatives at zero (:data:`SPEED_FLOOR_SQ`)."""
+    return ca.sqrt(ca.sumsqr(v) + SPEED_FLOOR_SQ)
+
+
 def _split(c):
     return [c[i] for i in range(N_COEFF)]
 
@@ -56,7 +70,7 @@ def _sym_attitude_thrust(f, psi, v, c, b):
     f2z = -sph * f1y + cph * f1z
     v2y = cph * v1y + sph * v1z
     v2z = -sph * v1y + cph * v1z
-    speed = ca.sqrt(ca.sumsqr(v))
+    speed = _speed(v)
     a_ = f1x + kl * v1x * speed
     b_ = -(f2z + kl * v2z * speed)
     theta = ca.atan2(b_, a_)
@@ -78,7 +92,7 @@ def _sym_rates_matrix(phi, theta):
 
 def _sym_inputs_from_torque(tau, thrust, v_loc, c):
     m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi, kappa, kmut = _split(c)
-    vxs = v_loc[0] * ca.sqrt(ca.sumsqr(v_loc))
+    vxs = v_loc[0] * _speed(v_loc)
     diff = (kpsi / kphi * tau[0] - tau[2]) / (2 * lty)
     t1, t2 = 0.5 * thrust + diff, 0.5 * thrust - diff
     d1, d2 = lf_elevons(tau[0], tau[1], thrust, t1, t2, vxs, kphi, ktheta, kappa, kmut)
@@ -101,7 +115,7 @@ def lf_force_torque_sym(xi, u, c, wind=None):
     r = _sym_rotation(xi[3:6])
     v_air = xi[6:9] if wind is None else xi[6:9] - wind
     v_loc = ca.mtimes(r.T, v_air)
-    speed = ca.sqrt(ca.sumsqr(v_loc))
+    speed = _speed(v_loc)
     vxs = v_loc[0] * speed
     f_loc = ca.vertcat(u[0] + u[1] - kd * vxs, 0, -kl * v_loc[2] * speed)
     tau = ca.vertcat(*lf_torque(vxs, u[0], u[1], u[2], u[3], kphi, ktheta, kpsi, lty, kappa,

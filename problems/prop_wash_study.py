@@ -1,0 +1,245 @@
+"""The landing with and without prop wash: the flights, the figures of merit and the plot.
+
+The paper's landing ends in a pitch-up into hover that the elevons cannot fly
+without the propellers' slipstream (``v_x |v| -> 0``). This module flies one
+design's landing deterministically (no disturbances, the given gains, the reality
+emulator) once per prop-wash setting and measures what the prop wash changes:
+
+* the RMS attitude error over the last second of the landing,
+* the time the elevons sit on their limit,
+* the final position error and the end speed.
+
+A low-``kappa`` case flies the references and the controller of the nominal
+prop-wash model in a vehicle whose slipstream is weaker (``kappa_scale < 1``, the
+low end of ``Disturbances.prop_wash_scale``). ``benchmarks/prop_wash.py`` prints the
+figures and writes ``docs/figures/landing_prop_wash.png``; the tests of
+``tests/problems/test_prop_wash_landing.py`` assert them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from daimyo_mdao.components.attitude import rotation_angle
+from daimyo_mdao.components.flight.controller import gains_array
+from daimyo_mdao.components.flight.disturbances import Disturbances
+from daimyo_mdao.components.flight.emulator import build_emulator
+from daimyo_mdao.components.flight.emulator_types import FlightResult
+from daimyo_mdao.components.flight.reference_grid import ReferenceGrid
+from daimyo_mdao.problems.budget import Budget
+from daimyo_mdao.problems.emulator_check import DesignModels, design_models
+from daimyo_mdao.problems.evaluation import emulator_settings
+from daimyo_mdao.problems.problem_spec import ProblemSpec
+
+__all__ = ["LandingFigures", "fly_landing", "landing_figures", "plot_landings"]
+
+
+@dataclass(frozen=True)
+class LandingFigures:
+    """Figures of merit of one deterministic landing (SI, radians).
+
+    Attributes
+    ----------
+    success : bool
+        The flight flew to the end (no crash criterion hit).
+    rms_attitude_error_last : float
+        RMS of the geodesic attitude error over the last ``window`` seconds [rad].
+    rms_attitude_error : float
+        RMS attitude error over the whole landing [rad] (the emulator's).
+    elevon_limit_time : float
+        Time during which an elevon sits on its limit [s].
+    final_position_error : float
+        Distance to the reference's end point at the end [m].
+    end_speed : float
+        Flown speed at the end [m/s].
+    duration : float
+        Length of the landing [s].
+    """
+
+    success: bool
+    rms_attitude_error_last: float
+    rms_attitude_error: float
+    elevon_limit_time: float
+    final_position_error: float
+    end_speed: float
+    duration: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dictionary."""
+        return dataclasses.asdict(self)
+
+
+def _mission_index(models: DesignModels, mission: str) -> int:
+    names = [r.mission for r in models.references]
+    return names.index(mission)
+
+
+def fly_landing(design: Mapping[str, float], gains: Mapping[str, float],
+                prop_wash: bool, problem: ProblemSpec | None = None,
+                budget: Budget | None = None, seed: int = 0, kappa_scale: float = 1.0,
+                models: DesignModels | None = None, mission: str = "landing",
+                ) -> tuple[DesignModels, FlightResult]:
+    """Fly one design's landing without disturbances, with or without prop wash.
+
+    Parameters
+    ----------
+    design : mapping
+        The 12 design variables (m, deg, -).
+    gains : mapping
+        The six gains flown.
+    prop_wash : bool
+        The problem's prop-wash switch (the references, the controller's model and
+        the flown vehicle all follow it).
+    problem : ProblemSpec, optional
+        The co-design problem (default: the paper's); its prop-wash parameters are used.
+    budget : Budget, optional
+        Aero DoE and trajectory nodes (default: quick).
+    seed : int
+        Seed of the aero DoE.
+    kappa_scale : float
+        Multiplier on the flown vehicle's slipstream only (the model keeps the nominal
+        ``kappa``): the low-``kappa`` sensitivity.
+    models : DesignModels, optional
+        The design's blocks from an earlier call with the same switch (skips them).
+    mission : str
+        The mission flown (default ``landing``).
+
+    Returns
+    -------
+    models : DesignModels
+        The design's geometry, aero, model and reference.
+    result : FlightResult
+        The recorded flight (one sample).
+    """
+    from daimyo_mdao.components.flight.emulator_comp import slipstream_for
+
+    problem = (ProblemSpec.paper() if problem is None else problem).with_prop_wash(prop_wash)
+    problem = problem.with_missions([mission])
+    budget = Budget.quick() if budget is None else budget
+    if models is None:
+        models = design_models(design, budget, seed, problem=problem)
+    wash = slipstream_for(models.coefficients, problem.prop_wash, "hf", models.aero.delta_star,
+                          models.aero.CL_delta, models.aero.surrogates.S)
+    if wash is not None and kappa_scale != 1.0:
+        wash = dataclasses.replace(wash, kappa=wash.kappa * kappa_scale,
+                                   K_muT=wash.K_muT * kappa_scale)
+    airframe = dataclasses.replace(models.airframe, prop_wash=wash)
+    em = build_emulator(models.coefficients, airframe, models.aero.surrogates, models.aero,
+                        Disturbances.none(), emulator_settings(problem))
+    res = em.fly(models.references, gains_array(dict(gains)), 1, seed, record=True,
+                 mission_ids=problem.mission_ids)
+    return models, res
+
+
+def landing_figures(models: DesignModels, result: FlightResult, elevon_limit: float,
+                    window: float = 1.0, mission: str = "landing") -> LandingFigures:
+    """Measure a recorded landing (see :class:`LandingFigures`).
+
+    Parameters
+    ----------
+    models : DesignModels
+        The blocks the flight was flown with (its reference).
+    result : FlightResult
+        The recorded flight (:func:`fly_landing`).
+    elevon_limit : float
+        The elevons' limit [rad].
+    window : float
+        Length of the final stretch of the attitude error [s].
+    mission : str
+        The mission measured.
+    """
+    m = _mission_index(models, mission)
+    ref = models.references[m]
+    t = np.asarray(result.t[m])
+    xi = np.asarray(result.xi[m])[0, 0]
+    u = np.asarray(result.u[m])[0, 0]
+    flown = np.all(np.isfinite(xi), axis=1)
+    grid = ReferenceGrid([ref], float(t[1] - t[0]))
+    k = min(t.size, grid.rotations.shape[0])
+    from daimyo_mdao.components.attitude import euler_to_rotation
+
+    r_flown = euler_to_rotation(xi[:k, 3], xi[:k, 4], xi[:k, 5])     # (3, 3, k)
+    r_ref = np.moveaxis(grid.rotations[:k, :, :, 0], 0, 2)
+    ang = rotation_angle(r_ref, r_flown)
+    last = (t[:k] >= float(ref.T) - window) & flown[:k]
+    dt = float(t[1] - t[0])
+    on_limit = np.any(np.abs(u[:, 2:4]) >= elevon_limit * (1.0 - 1e-9), axis=1) & flown
+    end = np.flatnonzero(flown)[-1]
+    return LandingFigures(
+        success=bool(result.success[m, 0, 0]),
+        rms_attitude_error_last=float(np.sqrt(np.mean(ang[last] ** 2))),
+        rms_attitude_error=float(result.rms_attitude_error[m, 0, 0]),
+        elevon_limit_time=float(np.sum(on_limit) * dt),
+        final_position_error=float(np.linalg.norm(xi[end, 0:3] - np.asarray(ref.xi)[-1, 0:3])),
+        end_speed=float(np.linalg.norm(xi[end, 6:9])),
+        duration=float(ref.T))
+
+
+def plot_landings(runs: Sequence[tuple[str, DesignModels, FlightResult]], path: str | Path,
+                  elevon_limit: float, title: str = "", mission: str = "landing") -> Path:
+    """Plot landings side by side: pitch, altitude and elevons against the reference.
+
+    Parameters
+    ----------
+    runs : sequence of (label, DesignModels, FlightResult)
+        The flights to compare (same design and mission).
+    path : str or Path
+        Image file written (folders created).
+    elevon_limit : float
+        The elevons' limit [rad] (drawn as lines).
+    title : str
+        Figure title.
+    mission : str
+        The mission plotted.
+
+    Returns
+    -------
+    Path
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    (ax_th, ax_z), (ax_x, ax_d) = axes
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, (label, models, res) in enumerate(runs):
+        m = _mission_index(models, mission)
+        ref = models.references[m]
+        t, xi, u = res.t[m], res.xi[m][0, 0], res.u[m][0, 0]
+        col = colours[i % len(colours)]
+        tr, xr = np.asarray(ref.t), np.asarray(ref.xi)
+        ax_th.plot(tr, np.degrees(xr[:, 5]), "--", color=col, lw=1)
+        ax_th.plot(t, np.degrees(xi[:, 5]), color=col, label=label)
+        ax_z.plot(tr, xr[:, 2], "--", color=col, lw=1)
+        ax_z.plot(t, xi[:, 2], color=col)
+        ax_x.plot(tr, xr[:, 0], "--", color=col, lw=1)
+        ax_x.plot(t, xi[:, 0], color=col)
+        ax_d.plot(t, np.degrees(u[:, 2]), color=col, lw=1)
+        ax_d.plot(t, np.degrees(u[:, 3]), ":", color=col, lw=1)
+    lim = np.degrees(elevon_limit)
+    for s in (-1, 1):
+        ax_d.axhline(s * lim, color="k", lw=0.8)
+    ax_th.set_ylabel("pitch theta [deg]")
+    ax_z.set_ylabel("altitude z [m]")
+    ax_x.set_ylabel("x [m]")
+    ax_d.set_ylabel("elevons delta1 (solid), delta2 (dotted) [deg]")
+    for ax in (ax_x, ax_d):
+        ax.set_xlabel("t [s]")
+    for ax in axes.ravel():
+        ax.grid(True, alpha=0.3)
+    ax_th.legend(title="flown (solid), reference (dashed)", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
