@@ -25,18 +25,35 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from daimyo_mdao.components.attitude import rotation_angle
+from daimyo_mdao.components.attitude import euler_to_rotation, rotation_angle
 from daimyo_mdao.components.flight.controller import gains_array
 from daimyo_mdao.components.flight.disturbances import Disturbances
 from daimyo_mdao.components.flight.emulator import build_emulator
 from daimyo_mdao.components.flight.emulator_types import FlightResult
 from daimyo_mdao.components.flight.reference_grid import ReferenceGrid
+from daimyo_mdao.components.trajectory.missions import MISSIONS, MissionSpec
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.emulator_check import DesignModels, design_models
 from daimyo_mdao.problems.evaluation import emulator_settings
 from daimyo_mdao.problems.problem_spec import ProblemSpec
 
-__all__ = ["LandingFigures", "fly_landing", "landing_figures", "plot_landings"]
+__all__ = ["LandingFigures", "fly_landing", "hover_landing", "landing_figures",
+           "plot_landings"]
+
+
+def hover_landing(lower: float = 0.2, upper: float = 1.0) -> MissionSpec:
+    """Return the landing ending near hover: end speed ``s`` per axis in ``[lower, upper]``.
+
+    The paper's landing ends climbing at 1 to 5 m/s per axis (the pre-problem takes
+    5); toward a true hover ``v_x |v|`` vanishes and only the slipstream leaves the
+    elevons any authority. A mission option (``problem.replace(missions=...)``).
+    """
+    base = MISSIONS["landing"]
+    mid = 0.5 * (lower + upper)
+    free = tuple(dataclasses.replace(f, lower=lower, upper=upper, initial=mid)
+                 if f.name == "s_out" else f for f in base.free)
+    return dataclasses.replace(base, free=free, v_out=(mid, 0.0, mid),
+                               description=base.description + ", ending near hover")
 
 
 @dataclass(frozen=True)
@@ -161,8 +178,6 @@ def landing_figures(models: DesignModels, result: FlightResult, elevon_limit: fl
     flown = np.all(np.isfinite(xi), axis=1)
     grid = ReferenceGrid([ref], float(t[1] - t[0]))
     k = min(t.size, grid.rotations.shape[0])
-    from daimyo_mdao.components.attitude import euler_to_rotation
-
     r_flown = euler_to_rotation(xi[:k, 3], xi[:k, 4], xi[:k, 5])     # (3, 3, k)
     r_ref = np.moveaxis(grid.rotations[:k, :, :, 0], 0, 2)
     ang = rotation_angle(r_ref, r_flown)

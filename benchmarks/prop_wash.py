@@ -1,0 +1,118 @@
+"""Prop wash in the landing: the figures with and without it, and a low-kappa sensitivity.
+
+Each design flies its landing deterministically (no disturbances, the given gains) in the
+reality emulator, once with the paper's model (``prop_wash = false``) and once with the
+prop wash (references, controller model and flown slipstream), then once more with the
+flown slipstream weakened to ``--low-kappa`` times the model's (the low end of the kappa
+scatter). A second block does the same for the landing that ends near hover
+(:func:`~daimyo_mdao.problems.prop_wash_study.hover_landing`), where the paper's model
+has no elevon authority left. Printed per run: RMS attitude error over the last second
+and over the landing [deg], time on the elevon limits [s], final position error [m],
+end speed [m/s].
+
+    python benchmarks/prop_wash.py [--designs baseline design1] [--gains tuned]
+        [--low-kappa 0.5] [--figure docs/figures/landing_prop_wash.png] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+FIGURE = Path(__file__).resolve().parents[1] / "docs" / "figures" / "landing_prop_wash.png"
+
+
+def _row(label: str, fig: Any, seconds: float) -> str:
+    if fig is None:
+        return f"  {label:<28} no reference (the trajectory block failed)"
+    return (f"  {label:<28} {'yes' if fig.success else 'CRASH':>5} "
+            f"{math.degrees(fig.rms_attitude_error_last):>10.2f} "
+            f"{math.degrees(fig.rms_attitude_error):>9.2f} {fig.elevon_limit_time:>8.2f} "
+            f"{fig.final_position_error:>8.2f} {fig.end_speed:>7.2f} {seconds:>6.1f}")
+
+
+def _case(design: dict, gains: dict, mission: Any, low_kappa: float, limit: float) -> dict:
+    from daimyo_mdao.problems.emulator_check import StageFailure
+    from daimyo_mdao.problems.problem_spec import ProblemSpec
+    from daimyo_mdao.problems.prop_wash_study import fly_landing, landing_figures
+
+    problem = ProblemSpec.paper().replace(missions=(mission,))
+    out: dict[str, Any] = {}
+    for key, on, scale in (("off", False, 1.0), ("on", True, 1.0), ("low_kappa", True, None)):
+        t0 = time.perf_counter()
+        try:
+            if scale is None:
+                models, res = fly_landing(design, gains, True, problem, kappa_scale=low_kappa,
+                                          models=out["on"]["models"])
+            else:
+                models, res = fly_landing(design, gains, on, problem)
+            fig = landing_figures(models, res, limit)
+        except (StageFailure, KeyError) as exc:
+            out[key] = {"figures": None, "error": str(exc)[:200], "models": None,
+                        "result": None, "seconds": time.perf_counter() - t0}
+            continue
+        out[key] = {"figures": fig, "models": models, "result": res,
+                    "seconds": time.perf_counter() - t0}
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark (see the module notes)."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--designs", nargs="+", default=["baseline", "design1"])
+    p.add_argument("--gains", default="tuned", help="tuned, paper or a JSON file")
+    p.add_argument("--low-kappa", type=float, default=0.5,
+                   help="flown slipstream over the model's in the sensitivity run")
+    p.add_argument("--no-hover", action="store_true", help="skip the hover-end landing")
+    p.add_argument("--figure", type=Path, default=FIGURE)
+    p.add_argument("--json", type=Path, default=None)
+    args = p.parse_args(argv)
+    warnings.filterwarnings("ignore")
+
+    from daimyo_mdao.components.constants import PAPER_LIMITS
+    from daimyo_mdao.components.design import PRESETS, load_design, load_gains, preset_gains
+    from daimyo_mdao.components.trajectory.missions import MISSIONS
+    from daimyo_mdao.problems.prop_wash_study import hover_landing, plot_landings
+
+    limit = PAPER_LIMITS.elevon
+    missions = [("landing", MISSIONS["landing"])]
+    if not args.no_hover:
+        missions.append(("hover-end landing", hover_landing()))
+    record: dict[str, Any] = {}
+    print(f"landing without disturbances, gains {args.gains}; low kappa: flown slipstream x "
+          f"{args.low_kappa}")
+    print(f"  {'run':<28} {'flew':>5} {'att last1s':>10} {'att all':>9} {'on lim':>8} "
+          f"{'pos err':>8} {'v end':>7} {'[s]':>6}")
+    for name in args.designs:
+        design = load_design(name)
+        gains = (preset_gains(name if name in PRESETS else "baseline") if args.gains == "paper"
+                 else load_gains(args.gains))
+        for label, mission in missions:
+            case = _case(design, gains, mission, args.low_kappa, limit)
+            print(f"{name}, {label}:")
+            for key, text in (("off", "prop wash off"), ("on", "prop wash on"),
+                              ("low_kappa", f"on, flown kappa x {args.low_kappa}")):
+                print(_row(text, case[key]["figures"], case[key]["seconds"]))
+            record[f"{name}/{label}"] = {
+                k: (None if v["figures"] is None else v["figures"].to_dict()) for k, v in
+                case.items()}
+            if name == args.designs[0] and label == "landing" and args.figure is not None:
+                runs = [(f"prop wash {k}", case[k]["models"], case[k]["result"])
+                        for k in ("off", "on") if case[k]["result"] is not None]
+                path = plot_landings(runs, args.figure, limit,
+                                     title=f"{name}: landing with and without prop wash "
+                                           f"(no disturbances, gains {args.gains})")
+                print(f"  wrote {path}")
+    if args.json is not None:
+        args.json.write_text(json.dumps(record, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
