@@ -56,7 +56,10 @@ _STRICTLY_POSITIVE = ("m", "I_xx", "I_yy", "I_zz", "lT_y", "K_L", "K_phi", "K_th
 
 # K_psi (yaw per differential elevon) may take either sign: AVL gives a small adverse
 # (negative) value for some planforms, and the allocation only uses K_psi / K_phi.
-_NON_NEGATIVE = ("K_D", "kappa")
+# kappa (prop wash) takes either sign too: PropWash gives kappa >= 0, the emulator flies a
+# slipstream only for kappa > 0, and a finite-difference check of the flat maps steps
+# about kappa = 0.
+_NON_NEGATIVE = ("K_D",)
 
 
 @dataclass(frozen=True)
@@ -116,8 +119,8 @@ class LFCoefficients:
         ------
         BadInputError
             A key is missing or unknown, a value is not a finite number, or breaks
-            ``m, I, lT_y, K_L, K_phi, K_theta > 0`` or ``K_D, kappa >= 0`` (``K_psi``
-            and ``K_muT`` may take either sign).
+            ``m, I, lT_y, K_L, K_phi, K_theta > 0`` or ``K_D >= 0`` (``K_psi``,
+            ``kappa`` and ``K_muT`` may take either sign).
         """
         if not isinstance(d, Mapping):
             raise BadInputError("low-fidelity coefficients must be a JSON object / mapping")
