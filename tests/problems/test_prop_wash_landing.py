@@ -26,7 +26,7 @@ def test_hover_end_landing_needs_prop_wash():
     models, res = fly_landing(preset_design("baseline"), GAINS, True, problem)
     ref = models.references[0]
     assert np.linalg.norm(ref.xi[-1, 6:9]) < 1.5
-    assert np.abs(ref.u[:, 2:4]).max() <= PAPER_LIMITS.elevon * (1 + 1e-6)
+    assert np.abs(ref.u[:, 2:4]).max() <= PAPER_LIMITS.elevon * (1 + 1e-5)  # SLSQP tolerance
     fig = landing_figures(models, res, PAPER_LIMITS.elevon)
     assert fig.success
 
