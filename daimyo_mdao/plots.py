@@ -1,69 +1,92 @@
 """Result plots of a DAIMYO run: Pareto front, planforms, convergence and the reality gap.
 
 Every function takes plain arrays or dicts, writes one figure as PNG *and* PDF
-and returns the two paths. ``path`` may end in ``.png`` or ``.pdf`` (the other
-file gets the other suffix) or have no such suffix (both are appended).
+(:func:`daimyo_mdao.plot_style.save_figure`) and returns the two paths. ``path`` may
+end in ``.png`` or ``.pdf`` (the other file gets the other suffix) or have no such
+suffix (both are appended). Nothing goes through ``pyplot``
+(:mod:`daimyo_mdao.plot_style`).
 
-The figures are drawn on :class:`matplotlib.figure.Figure` objects with the Agg
-canvas, never through ``pyplot``: nothing here changes the caller's backend or
-leaves figures open, so the functions are safe in long runs, in threads and
-without a display.
-
-The planform figure is the one place that knows the tail-sitter's geometry: it
-takes the 12 design variables and asks
-:func:`daimyo_mdao.components.geometry.mass.geometry_and_mass` (imported when
-called, so this module stays importable on its own) for the section leading
-edges and chords.
+Designs are named and coloured by :mod:`daimyo_mdao.design_labels` (``baseline``,
+``D1 .. Dn``), the same in every figure and in ``summary.json``; each artist that
+stands for a named design carries the gid ``design:<label>`` (:func:`design_gid`),
+so that a test can find it. The planform figure lives in
+:mod:`daimyo_mdao.planform_plots` and is re-exported here.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
+from daimyo_mdao import plot_style
+from daimyo_mdao.design_labels import (
+    BASELINE_COLOR,
+    BASELINE_LABEL,
+    FAILED_COLOR,
+    NEUTRAL_COLOR,
+    design_colors,
+    pareto_label,
+    pareto_order,
+)
 from daimyo_mdao.pareto import pareto_indices
+from daimyo_mdao.planform_plots import (
+    PlanformOutline,
+    draw_planform,
+    planform_outline,
+    plot_planforms,
+)
+from daimyo_mdao.plot_style import (
+    HYPERVOLUME_AXIS_LABEL,
+    OBJECTIVE_AXIS_LABELS,
+    PNG_DPI,
+    integer_axis,
+    light_grid,
+    new_figure,
+    save_figure,
+)
 
-#: Resolution of the PNG files [dots per inch].
-PNG_DPI = 150
+__all__ = [
+    "PNG_DPI",
+    "REALITY_GAP_METRICS",
+    "new_figure",
+    "save_figure",
+    "design_gid",
+    "plot_pareto",
+    "PlanformOutline",
+    "planform_outline",
+    "draw_planform",
+    "plot_planforms",
+    "plot_convergence",
+    "plot_reality_gap",
+]
 
-#: Metrics of :func:`plot_reality_gap`: key -> (axis label, factor from SI to the shown unit).
-REALITY_GAP_METRICS: dict[str, tuple[str, float]] = {
-    "rms_position_error": ("RMS position difference [m]", 1.0),
-    "max_position_error": ("max position difference [m]", 1.0),
-    "rms_attitude_error": ("RMS attitude difference [deg]", 180.0 / math.pi),
-    "max_attitude_error": ("max attitude difference [deg]", 180.0 / math.pi),
-    "thrust_integral_difference": ("thrust integral, flown - reference [N s]", 1.0),
+#: Metrics of :func:`plot_reality_gap`: key -> (axis label, factor from SI to the shown
+#: unit, key of its spread over the Monte Carlo samples or None).
+REALITY_GAP_METRICS: dict[str, tuple[str, float, str | None]] = {
+    "rms_position_error": ("RMS position difference [m]", 1.0, "rms_position_error_std"),
+    "max_position_error": ("max position difference [m]", 1.0, "max_position_error_std"),
+    "rms_attitude_error": ("RMS attitude difference [deg]", 180.0 / math.pi,
+                           "rms_attitude_error_std"),
+    "max_attitude_error": ("max attitude difference [deg]", 180.0 / math.pi,
+                           "max_attitude_error_std"),
+    "thrust_integral_reference": ("thrust integral, low-fidelity reference [N s]", 1.0, None),
+    "thrust_integral_mean": ("thrust integral, flown [N s]", 1.0, "thrust_integral_std"),
+    "thrust_integral_difference": ("thrust integral, flown - reference [N s]", 1.0,
+                                   "thrust_integral_difference_std"),
+    "n_failed": ("failed Monte Carlo samples [count]", 1.0, None),
 }
 
-
-# --------------------------------------------------------------------------- output
-
-
-def new_figure(width: float, height: float) -> Figure:
-    """Return a matplotlib figure on the Agg canvas (never pyplot: no backend change)."""
-    fig = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
+#: Metrics of :data:`REALITY_GAP_METRICS` that are counts (integer ticks).
+_COUNT_METRICS = frozenset({"n_failed"})
 
 
-def save_figure(fig: Figure, path: str | Path) -> list[Path]:
-    """Write ``fig`` as PNG and PDF next to ``path``; return the two paths."""
-    base = Path(path)
-    if base.suffix.lower() in (".png", ".pdf"):
-        base = base.with_suffix("")
-    base.parent.mkdir(parents=True, exist_ok=True)
-    png = base.parent / (base.name + ".png")
-    pdf = base.parent / (base.name + ".pdf")
-    # "tight" crops what equal-aspect panels leave empty and never clips a label.
-    fig.savefig(png, dpi=PNG_DPI, bbox_inches="tight", pad_inches=0.05)
-    fig.savefig(pdf, bbox_inches="tight", pad_inches=0.05)
-    return [png, pdf]
+def design_gid(label: str) -> str:
+    """Return the gid of the artists that stand for the design ``label``."""
+    return f"design:{label}"
 
 
 # --------------------------------------------------------------------------- Pareto
@@ -82,10 +105,11 @@ def plot_pareto(
 ) -> list[Path]:
     """Plot every evaluated design in the mean-variance plane with the Pareto front.
 
-    Successful designs are dots, the Pareto designs are highlighted and joined
-    by the attainment staircase (both objectives minimised), the baseline is
-    a star. Failed designs are crosses where they have finite objective
-    values; the legend counts all failed designs (those without values too).
+    Successful designs are grey dots, the Pareto designs are drawn in their
+    label's colour, named, and joined by the attainment staircase (both
+    objectives minimised), the baseline is a star. Failed designs are crosses
+    where they have finite objective values; the legend counts all failed
+    designs (those without values too).
 
     Parameters
     ----------
@@ -101,8 +125,9 @@ def plot_pareto(
     path : str or Path
         Output file, see the module docstring.
     labels : sequence of str, optional
-        Names written next to the Pareto designs, in the order of
-        ``pareto_idx`` (default: ``D1, D2, ...`` by increasing mean).
+        Names of the Pareto designs, in the order of ``pareto_idx`` (default:
+        ``D1, D2, ...`` in :func:`daimyo_mdao.design_labels.pareto_order`, as
+        ``summary.json`` names them).
     log_variance : bool
         Logarithmic variance axis.
     title : str
@@ -130,19 +155,25 @@ def plot_pareto(
         raise ValueError("pareto_idx holds an index outside the evaluated designs")
     if labels is not None and len(labels) != idx.size:
         raise ValueError("labels must have one entry per Pareto design")
+    if labels is None:
+        names = [""] * idx.size
+        for k, j in enumerate(pareto_order(mean[idx], var[idx])):
+            names[j] = pareto_label(k)
+    else:
+        names = [str(x) for x in labels]
 
     fig = new_figure(6.4, 4.8)
     ax = fig.add_subplot()
     finite = np.isfinite(mean) & np.isfinite(var)
     good = ok & finite
-    ax.scatter(mean[good], var[good], s=18, color="0.55", label=f"evaluated ({good.sum()})",
-               zorder=2)
+    ax.scatter(mean[good], var[good], s=18, color=NEUTRAL_COLOR,
+               label=f"evaluated ({good.sum()})", zorder=2)
     failed = ~ok
     failed_drawn = failed & finite
     n_failed, n_hidden = int(failed.sum()), int((failed & ~finite).sum())
     failed_label = f"failed ({n_failed}" + (f", {n_hidden} without values)" if n_hidden else ")")
     # Drawn even when empty, so the legend always counts the failures.
-    ax.scatter(mean[failed_drawn], var[failed_drawn], marker="x", s=24, color="tab:red",
+    ax.scatter(mean[failed_drawn], var[failed_drawn], marker="x", s=24, color=FAILED_COLOR,
                label=failed_label, zorder=2)
 
     if idx.size:
@@ -150,290 +181,167 @@ def plot_pareto(
         pm, pv = mean[idx][order], var[idx][order]
         stair_x = np.repeat(pm, 2)[1:]
         stair_y = np.repeat(pv, 2)[:-1]
-        ax.plot(stair_x, stair_y, color="tab:blue", lw=1.2, zorder=3)
-        ax.scatter(pm, pv, s=42, color="tab:blue", edgecolor="k", zorder=4,
-                   label=f"Pareto set ({idx.size})")
-        names = (list(np.asarray(labels, dtype=object)[order]) if labels is not None
-                 else [f"D{k + 1}" for k in range(idx.size)])
-        for x, y, name in zip(pm, pv, names):
-            ax.annotate(str(name), (x, y), textcoords="offset points", xytext=(5, 5),
-                        fontsize=8, color="tab:blue")
+        ax.plot(stair_x, stair_y, color="0.25", lw=1.0, zorder=3,
+                label=f"Pareto set ({idx.size})")
+        colors = design_colors(names)
+        for j in order:
+            name = names[j]
+            ax.plot(mean[idx[j]], var[idx[j]], marker="o", ms=7, ls="none",
+                    color=colors[name], mec="k", mew=0.6, zorder=4, gid=design_gid(name))
+            ax.annotate(name, (mean[idx[j]], var[idx[j]]), textcoords="offset points",
+                        xytext=(5, 5), fontsize=8, color="k")
     if baseline is not None:
         bm, bv = float(baseline[0]), float(baseline[1])
-        ax.scatter([bm], [bv], marker="*", s=160, color="tab:orange", edgecolor="k",
-                   zorder=5, label="baseline")
-        ax.axvline(bm, color="tab:orange", lw=0.6, ls=":", zorder=1)
-        ax.axhline(bv, color="tab:orange", lw=0.6, ls=":", zorder=1)
+        ax.plot([bm], [bv], marker="*", ms=14, ls="none", color=BASELINE_COLOR, mec="k",
+                mew=0.6, zorder=5, label=BASELINE_LABEL, gid=design_gid(BASELINE_LABEL))
+        ax.axvline(bm, color=BASELINE_COLOR, lw=0.6, ls=":", zorder=1)
+        ax.axhline(bv, color=BASELINE_COLOR, lw=0.6, ls=":", zorder=1)
     if log_variance:
         ax.set_yscale("log")
-    ax.set_xlabel(r"mean $\mathbb{E}_\epsilon[L]$ of the summed thrust integral [N s]")
-    ax.set_ylabel(r"variance $\mathbb{V}_\epsilon[L]$ [N$^2$ s$^2$]")
+    ax.set_xlabel(OBJECTIVE_AXIS_LABELS[0])
+    ax.set_ylabel(OBJECTIVE_AXIS_LABELS[1])
     ax.set_title(title, fontsize=10)
-    ax.grid(True, lw=0.4, alpha=0.5)
+    light_grid(ax)
     ax.legend(fontsize=8, loc="best")
-    return save_figure(fig, path)
-
-
-# --------------------------------------------------------------------------- planforms
-
-
-@dataclass(frozen=True)
-class PlanformOutline:
-    """Coordinates of a half planform as drawn (y spanwise, x aft of the symmetry LE) [m].
-
-    Attributes
-    ----------
-    leading_edge, trailing_edge : ndarray, shape (3, 2)
-        ``(y, x)`` of the symmetry, fuselage and tip sections.
-    hinge_line : ndarray, shape (2, 2)
-        ``(y, x)`` of the elevon hinge at the fuselage section and at the tip:
-        ``x_le + f_con c`` (the elevon spans the outer panel's trailing edge).
-    propeller : ndarray, shape (2,)
-        ``(y, x)`` of the propeller: leading edge at the middle of the outer panel.
-    cog : ndarray, shape (2,)
-        ``(y, x)`` of the centre of gravity.
-    """
-
-    leading_edge: np.ndarray
-    trailing_edge: np.ndarray
-    hinge_line: np.ndarray
-    propeller: np.ndarray
-    cog: np.ndarray
-
-    def polygon(self) -> np.ndarray:
-        """Return the closed outline ``(y, x)``: leading edge out, trailing edge back."""
-        return np.vstack([self.leading_edge, self.trailing_edge[::-1], self.leading_edge[:1]])
-
-    def elevon(self) -> np.ndarray:
-        """Return the closed outline ``(y, x)`` of the elevon (hinge line to trailing edge)."""
-        return np.vstack([self.hinge_line, self.trailing_edge[2:0:-1], self.hinge_line[:1]])
-
-
-def planform_outline(
-    design: Mapping[str, float],
-    geometry: Callable[[Mapping[str, float]], Mapping[str, Any]] | None = None,
-) -> PlanformOutline:
-    """Compute the drawn outline of a design's half planform.
-
-    Parameters
-    ----------
-    design : mapping
-        The 12 design variables (m, deg, -).
-    geometry : callable, optional
-        ``design -> dict`` with ``x_le y_le chord`` per section (3,), ``x_cog``,
-        ``lT_x`` and ``lT_y``; default
-        :func:`daimyo_mdao.components.geometry.mass.geometry_and_mass` (bounds not
-        enforced, so any geometrically valid design can be drawn).
-
-    Returns
-    -------
-    PlanformOutline
-        The coordinates.
-
-    Notes
-    -----
-    The hinge line sits at the fraction ``f_con`` of the local chord from the
-    leading edge at both ends of the outer panel (the paper: "the fraction of
-    the chord at the tip where the control surface starts"; a smaller
-    ``f_con`` is a larger elevon, as the paper's optimal designs show). The
-    propeller is drawn at the leading edge of the middle of the outer panel,
-    ``(lT_y, x_cog - lT_x)``, the station the lever arms are computed from.
-    """
-    if geometry is None:
-        from daimyo_mdao.components.geometry.mass import geometry_and_mass
-
-        def geometry(d):
-            return geometry_and_mass(d, check_bounds=False)
-
-    geo = geometry(design)
-    y = np.asarray(geo["y_le"], dtype=float)
-    x = np.asarray(geo["x_le"], dtype=float)
-    c = np.asarray(geo["chord"], dtype=float)
-    f_con = float(design["f_con"])
-    le = np.column_stack([y, x])
-    te = np.column_stack([y, x + c])
-    hinge = np.column_stack([y[1:], x[1:] + f_con * c[1:]])
-    prop = np.array([float(geo["lT_y"]), float(geo["x_cog"]) - float(geo["lT_x"])])
-    cog = np.array([0.0, float(geo["x_cog"])])
-    return PlanformOutline(le, te, hinge, prop, cog)
-
-
-def draw_planform(ax, outline: PlanformOutline, color: str = "tab:blue",
-                  reference: PlanformOutline | None = None) -> None:
-    """Draw one half planform on a matplotlib axes (y to the right, x downwards).
-
-    The outline is the axes' first line (``ax.lines[0]``, ``(y, x)`` data in
-    the order of :meth:`PlanformOutline.polygon`), the hinge line the second,
-    the fuselage section the third; the elevon is filled, the propeller and
-    the cog are marked. ``reference`` adds a dashed grey outline behind it.
-    """
-    poly = outline.polygon()
-    ax.plot(poly[:, 0], poly[:, 1], color=color, lw=1.6, zorder=3)
-    ax.plot(outline.hinge_line[:, 0], outline.hinge_line[:, 1], color="k", lw=1.0, ls="--",
-            zorder=4)
-    fus = np.vstack([outline.leading_edge[1], outline.trailing_edge[1]])
-    ax.plot(fus[:, 0], fus[:, 1], color=color, lw=0.6, alpha=0.7, zorder=3)
-    ax.fill(poly[:, 0], poly[:, 1], color=color, alpha=0.15, lw=0, zorder=2)
-    elev = outline.elevon()
-    ax.fill(elev[:, 0], elev[:, 1], color=color, alpha=0.45, lw=0, zorder=2)
-    ax.plot(*outline.propeller, marker="o", ms=6, mfc="w", mec="k", ls="none", zorder=5)
-    ax.plot(*outline.cog, marker="P", ms=7, color="k", ls="none", zorder=5)
-    if reference is not None:
-        ref = reference.polygon()
-        ax.plot(ref[:, 0], ref[:, 1], color="0.5", lw=0.9, ls=":", zorder=1)
-
-
-def plot_planforms(
-    designs: Mapping[str, Mapping[str, float]],
-    bounds: tuple[Mapping[str, float], Mapping[str, float]] | None,
-    path: str | Path,
-    reference: str | None = "baseline",
-    ncols: int = 4,
-    geometry: Callable[[Mapping[str, float]], Mapping[str, Any]] | None = None,
-) -> list[Path]:
-    """Draw the half planforms of several designs side by side (the paper's planform figure).
-
-    Parameters
-    ----------
-    designs : mapping
-        Label -> the 12 design variables (m, deg, -), e.g. ``baseline``,
-        ``D1`` ... in the order to draw.
-    bounds : (mapping, mapping) or None
-        Lower and upper bounds of the design variables; drawn first as the
-        "lower bound design" and "upper bound design".
-    path : str or Path
-        Output file, see the module docstring.
-    reference : str or None
-        Label of a design in ``designs`` whose outline is overlaid (dotted
-        grey) on every other panel for comparison; ignored if absent.
-    ncols : int
-        Panels per row.
-    geometry : callable, optional
-        See :func:`planform_outline`.
-
-    Returns
-    -------
-    list of Path
-        The PNG and the PDF.
-    """
-    panels: list[tuple[str, Mapping[str, float]]] = []
-    if bounds is not None:
-        panels += [("lower bound design", bounds[0]), ("upper bound design", bounds[1])]
-    panels += list(designs.items())
-    if not panels:
-        raise ValueError("no design to draw")
-    outlines = [(label, planform_outline(d, geometry)) for label, d in panels]
-    ref = None
-    if reference is not None and reference in designs:
-        ref = dict(outlines)[reference]
-
-    all_pts = np.vstack([np.vstack([o.polygon(), o.propeller, o.cog]) for _, o in outlines])
-    ymax = all_pts[:, 0].max() * 1.06
-    xmin, xmax = all_pts[:, 1].min(), all_pts[:, 1].max()
-    pad = 0.05 * (xmax - xmin)
-    ncols = max(1, min(ncols, len(outlines)))
-    nrows = math.ceil(len(outlines) / ncols)
-    width = 3.0 * ncols
-    panel_height = 0.85 * width / ncols * (xmax - xmin + 2 * pad) / (ymax + 0.02)
-    height = nrows * (panel_height + 0.55) + 0.35
-    fig = new_figure(width, max(height, 2.5))
-    colors = ["tab:gray", "tab:gray"] if bounds is not None else []
-    palette = ["tab:orange", "tab:blue", "tab:green", "tab:purple", "tab:red", "tab:brown",
-               "tab:pink", "tab:olive", "tab:cyan"]
-    colors += [("tab:orange" if label == reference else palette[1 + k % (len(palette) - 1)])
-               for k, label in enumerate(designs)]
-    axes = fig.subplots(nrows, ncols, squeeze=False, sharex=True, sharey=True)
-    for k, (label, outline) in enumerate(outlines):
-        ax = axes.flat[k]
-        draw_planform(ax, outline, color=colors[k],
-                      reference=ref if (ref is not None and label != reference) else None)
-        ax.set_title(label, fontsize=9)
-        ax.set_aspect("equal")
-        ax.set_xlim(-0.02, ymax)
-        ax.set_ylim(xmax + pad, xmin - pad)  # x (aft) grows downwards, nose up
-        ax.grid(True, lw=0.3, alpha=0.5)
-    for ax in axes.flat[len(outlines):]:
-        ax.set_visible(False)
-    for col in range(ncols):
-        # The lowest drawn panel of each column carries the span axis.
-        bottom = axes[(len(outlines) - 1 - col) // ncols, col]
-        bottom.xaxis.set_tick_params(labelbottom=True)
-        bottom.set_xlabel("y (span) [m]", fontsize=8)
-    for ax in axes[:, 0]:
-        ax.set_ylabel("x (aft) [m]", fontsize=8)
-    fig.suptitle("Half planforms (dashed: elevon hinge line, o: propeller, +: cog)",
-                 fontsize=9)
-    return save_figure(fig, path)
+    return plot_style.save_figure(fig, path)
 
 
 # --------------------------------------------------------------------------- convergence
 
 
 def plot_convergence(
-    hypervolume_per_iteration: Sequence[float],
-    best_values: Mapping[str, Sequence[float]] | Sequence[Sequence[float]] | np.ndarray,
+    hypervolume_per_evaluation: Sequence[float],
+    objectives: Mapping[str, Sequence[float]] | Sequence[Sequence[float]] | np.ndarray,
+    success: Sequence[bool] | None,
     path: str | Path,
     n_initial: int | None = None,
+    *,
+    objective_labels: Mapping[str, str] | None = None,
+    named: Mapping[int, str] | None = None,
+    baseline: Sequence[float] | None = None,
+    reference_point: Sequence[float] | None = None,
+    hypervolume_label: str = HYPERVOLUME_AXIS_LABEL,
+    title: str = "Convergence of the outer optimisation "
+                 "(L: thrust integral summed over the missions)",
 ) -> list[Path]:
-    """Plot the hypervolume and the best objective values per iteration of a BO run.
+    """Plot the hypervolume and each objective per evaluation of a BO run.
+
+    Top panel: the dominated hypervolume after each evaluation. One panel per
+    objective: the value of every successful evaluation (dots; the named
+    designs in their colour), the best value so far (steps), the baseline
+    (dotted). Failed evaluations are crosses along the bottom of every panel.
+    The x-axis counts evaluations (integer ticks); a dashed line marks where
+    the BO follows the initial design.
 
     Parameters
     ----------
-    hypervolume_per_iteration : sequence of float
-        Dominated hypervolume after each iteration (NaN before the first success), as
-        :func:`daimyo_mdao.pareto.hypervolume_history` gives it: ``summary.json``'s
-        ``hypervolume_history`` (one value per evaluation, in the objectives' units)
-        or the driver's ``hypervolume_history`` (one per BO iteration).
-    best_values : mapping or array
-        Best value of each objective so far, per iteration: a mapping
-        name -> sequence, or an array of shape (n_iterations, n_objectives).
+    hypervolume_per_evaluation : sequence of float
+        Hypervolume after each evaluation (``summary.json``'s
+        ``hypervolume_history``, :func:`daimyo_mdao.pareto.hypervolume_history`).
+    objectives : mapping or array
+        Objective values per evaluation (NaN where failed): name -> sequence, or an
+        array of shape (n_evaluations, n_objectives).
+    success : sequence of bool or None
+        Whether each evaluation succeeded (None: where every objective is finite).
     path : str or Path
         Output file, see the module docstring.
     n_initial : int, optional
-        Number of DoE iterations; a vertical line marks where the BO starts.
+        Number of evaluations of the initial design.
+    objective_labels : mapping, optional
+        Axis label per objective name (default: the name).
+    named : mapping, optional
+        Evaluation index (0-based) -> design label, drawn in its colour and named.
+    baseline : sequence of float, optional
+        The baseline's objective values, in the order of ``objectives``.
+    reference_point : sequence of float, optional
+        The hypervolume's reference point, written in the top panel.
+    hypervolume_label : str
+        Axis label of the hypervolume.
+    title : str
+        Figure title.
 
     Returns
     -------
     list of Path
         The PNG and the PDF.
     """
-    hv = np.asarray(hypervolume_per_iteration, dtype=float).ravel()
-    if isinstance(best_values, Mapping):
-        names = [str(k) for k in best_values]
-        cols = [np.asarray(v, dtype=float).ravel() for v in best_values.values()]
+    hv = np.asarray(hypervolume_per_evaluation, dtype=float).ravel()
+    if isinstance(objectives, Mapping):
+        names = [str(k) for k in objectives]
+        cols = [np.asarray(v, dtype=float).ravel() for v in objectives.values()]
     else:
-        arr = np.asarray(best_values, dtype=float)
-        if arr.ndim == 1:
-            arr = arr[:, None]
+        arr = np.asarray(objectives, dtype=float)
+        arr = arr[:, None] if arr.ndim == 1 else arr
         names = [f"objective {k + 1}" for k in range(arr.shape[1])]
         cols = [arr[:, k] for k in range(arr.shape[1])]
-    fig = new_figure(6.4, 2.0 + 1.6 * len(cols))
+    n = hv.size
+    if any(c.size != n for c in cols):
+        raise ValueError(f"every objective needs one value per evaluation ({n})")
+    if success is None:
+        ok = np.all([np.isfinite(c) for c in cols], axis=0) if cols else np.ones(n, bool)
+    else:
+        ok = np.asarray(success, dtype=bool).ravel()
+    if ok.size != n:
+        raise ValueError(f"success needs one entry per evaluation ({n}), got {ok.size}")
+    labels = dict(objective_labels or {})
+    named = dict(named or {})
+    colors = design_colors(named.values())
+    x = np.arange(1, n + 1)
+
+    fig = new_figure(6.4, 2.0 + 1.7 * len(cols))
     axes = fig.subplots(1 + len(cols), 1, sharex=True, squeeze=False)[:, 0]
-    axes[0].plot(np.arange(1, hv.size + 1), hv, color="tab:blue", marker=".", ms=3, lw=1.2)
-    axes[0].set_ylabel("hypervolume")
-    for ax, name, col in zip(axes[1:], names, cols):
-        ax.plot(np.arange(1, col.size + 1), col, color="tab:green", drawstyle="steps-post",
-                lw=1.2)
-        finite = col[np.isfinite(col)]
+    axes[0].plot(x, hv, color="0.2", marker=".", ms=4, lw=1.2, label="hypervolume")
+    axes[0].set_ylabel(hypervolume_label, fontsize=9)
+    if reference_point is not None:
+        ref = ", ".join(f"{v:.4g}" for v in reference_point)
+        axes[0].text(0.01, 0.95, f"reference point ({ref})", transform=axes[0].transAxes,
+                     va="top", fontsize=7)
+    for k, (ax, name, col) in enumerate(zip(axes[1:], names, cols)):
+        good = ok & np.isfinite(col)
+        ax.plot(x[good], col[good], ls="none", marker="o", ms=3.5, color=NEUTRAL_COLOR,
+                label="evaluation")
+        best = np.fmin.accumulate(np.where(good, col, np.inf))
+        best = np.where(np.isfinite(best), best, np.nan)
+        ax.plot(x, best, color="0.2", drawstyle="steps-post", lw=1.2, label="best so far")
+        for i, label in sorted(named.items()):
+            if 0 <= i < n and good[i]:
+                ax.plot(x[i], col[i], ls="none", marker="o", ms=6, mec="k", mew=0.5,
+                        color=colors[label], zorder=4, gid=design_gid(label))
+                ax.annotate(label, (x[i], col[i]), textcoords="offset points", xytext=(4, 4),
+                            fontsize=7)
+        if baseline is not None and np.isfinite(baseline[k]):
+            ax.axhline(float(baseline[k]), color=BASELINE_COLOR, lw=1.0, ls=":",
+                       label=BASELINE_LABEL, gid=design_gid(BASELINE_LABEL))
+        finite = col[good]
         if finite.size and finite.min() > 0 and finite.max() / finite.min() > 100:
             ax.set_yscale("log")
-        ax.set_ylabel(f"best {name}")
+        ax.set_ylabel(labels.get(name, name), fontsize=9)
+    n_failed = int(np.sum(~ok))
     for ax in axes:
-        ax.grid(True, lw=0.4, alpha=0.5)
-        if n_initial is not None:
+        # failed evaluations: crosses along the bottom (drawn even when none, for the legend)
+        ax.plot(x[~ok], np.full(n_failed, 0.04), ls="none", marker="x", ms=6,
+                color=FAILED_COLOR, transform=ax.get_xaxis_transform(), clip_on=False,
+                label=f"failed ({n_failed})")
+        light_grid(ax)
+        if n_initial is not None and 0 < n_initial < n:
             ax.axvline(n_initial + 0.5, color="k", lw=0.7, ls="--")
-    if n_initial is not None:
-        axes[0].text(n_initial + 0.5, 0.04, " BO starts", transform=axes[0].get_xaxis_transform(),
-                     va="bottom", fontsize=8)
-    axes[-1].set_xlabel("iteration")
-    fig.suptitle("Convergence of the outer optimisation", fontsize=10)
-    return save_figure(fig, path)
+    if n_initial is not None and 0 < n_initial < n:
+        axes[0].text(n_initial + 0.5, 0.92, " BO starts", transform=axes[0].get_xaxis_transform(),
+                     va="top", fontsize=8)
+    axes[-1].set_xlim(0.5, n + 0.5)
+    integer_axis(axes[-1], "x")
+    axes[-1].set_xlabel("evaluation")
+    handles, legend_labels = axes[-1].get_legend_handles_labels()
+    fig.legend(handles, legend_labels, loc="outside lower center", ncols=len(handles),
+               fontsize=8, frameon=False)
+    fig.suptitle(title, fontsize=10)
+    return plot_style.save_figure(fig, path)
 
 
 # --------------------------------------------------------------------------- reality gap
 
 
-def _gap_rows(table) -> list[dict[str, Any]]:
+def _gap_rows(table: Any) -> list[dict[str, Any]]:
     """Normalise a reality-gap table to a list of flat rows with design and mission."""
     if isinstance(table, Mapping):
         rows = []
@@ -450,6 +358,14 @@ def _gap_rows(table) -> list[dict[str, Any]]:
     return rows
 
 
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
+
+
+def _std_keys() -> set[str]:
+    return {spec[2] for spec in REALITY_GAP_METRICS.values() if spec[2]}
+
+
 def plot_reality_gap(
     table: Mapping[str, Mapping[str, Mapping[str, float]]] | Sequence[Mapping[str, Any]],
     path: str | Path,
@@ -457,17 +373,19 @@ def plot_reality_gap(
 ) -> list[Path]:
     """Bar chart of the reality gap per design and mission.
 
-    One panel per metric, missions along the axis, one bar per design; a
-    metric with a ``<metric>_std`` entry gets that spread (over the Monte Carlo
-    samples) as error bars.
+    One panel per metric, missions along the axis, one bar per design in its
+    label's colour; a metric with a spread (:data:`REALITY_GAP_METRICS`, or a
+    ``<metric>_std`` entry) gets it as error bars. A metric that is zero (or
+    missing) for every design and mission gets no panel; a line under the
+    legend says so.
 
     Parameters
     ----------
     table : mapping or sequence of mappings
         Either ``{design: {mission: {metric: value, ...}}}`` or rows
         ``{"design": ..., "mission": ..., metric: value, ...}``. Metrics are
-        the keys of :data:`REALITY_GAP_METRICS` (SI: m, rad, N s); any other
-        numeric key is plotted as it is.
+        the keys of :data:`REALITY_GAP_METRICS` (SI: m, rad, N s, counts); any
+        other numeric key is plotted as it is.
     path : str or Path
         Output file, see the module docstring.
     metrics : sequence of str, optional
@@ -485,44 +403,63 @@ def plot_reality_gap(
     designs = list(dict.fromkeys(r["design"] for r in rows))
     missions = list(dict.fromkeys(r["mission"] for r in rows))
     if metrics is None:
+        skip = _std_keys()
         present = {k for r in rows for k, v in r.items()
                    if k not in ("design", "mission") and not k.endswith("_std")
-                   and isinstance(v, (int, float, np.floating, np.integer))
-                   and not isinstance(v, bool)}
+                   and k not in skip and _is_number(v)}
         metrics = [m for m in REALITY_GAP_METRICS if m in present]
         metrics += sorted(present - set(metrics))
     if not metrics:
         raise ValueError("the reality-gap table holds no numeric metric")
     lookup = {(r["design"], r["mission"]): r for r in rows}
 
-    ncols = 2 if len(metrics) > 1 else 1
-    nrows = math.ceil(len(metrics) / ncols)
-    fig = new_figure(5.2 * ncols, 2.9 * nrows + 0.6)
+    def values(design: str, key: str | None, factor: float) -> np.ndarray:
+        out = [lookup.get((design, m), {}).get(key, np.nan) if key else np.nan
+               for m in missions]
+        return np.array([float(v) if _is_number(v) else np.nan for v in out]) * factor
+
+    drawn, dropped = [], []
+    for metric in metrics:
+        data = np.concatenate([values(d, metric, 1.0) for d in designs])
+        finite = data[np.isfinite(data)]
+        (drawn if finite.size and np.any(finite != 0.0) else dropped).append(metric)
+    if not drawn:
+        raise ValueError("every metric of the reality-gap table is zero or missing")
+
+    ncols = 2 if len(drawn) > 1 else 1
+    nrows = math.ceil(len(drawn) / ncols)
+    fig = new_figure(5.2 * ncols, 2.9 * nrows + 0.8)
     axes = fig.subplots(nrows, ncols, squeeze=False)
     width = 0.8 / len(designs)
     xs = np.arange(len(missions))
-    palette = ["tab:orange", "tab:blue", "tab:green", "tab:purple", "tab:red", "tab:brown",
-               "tab:pink", "tab:olive", "tab:cyan", "tab:gray"]
-    for k, metric in enumerate(metrics):
+    colors = design_colors(designs)
+    for k, metric in enumerate(drawn):
         ax = axes.flat[k]
-        label, factor = REALITY_GAP_METRICS.get(metric, (metric, 1.0))
+        label, factor, std_key = REALITY_GAP_METRICS.get(metric, (metric, 1.0, None))
+        std_key = std_key or f"{metric}_std"
         for j, design in enumerate(designs):
-            vals = np.array([float(lookup.get((design, m), {}).get(metric, np.nan))
-                             for m in missions]) * factor
-            std = np.array([float(lookup.get((design, m), {}).get(f"{metric}_std", np.nan))
-                            for m in missions]) * factor
-            yerr = std if np.isfinite(std).any() else None
-            ax.bar(xs + (j - (len(designs) - 1) / 2) * width, vals, width * 0.92,
-                   yerr=None if yerr is None else np.nan_to_num(yerr), capsize=2,
-                   color=palette[j % len(palette)], label=design)
+            vals, std = values(design, metric, factor), values(design, std_key, factor)
+            bars = ax.bar(xs + (j - (len(designs) - 1) / 2) * width, vals, width * 0.92,
+                          yerr=np.nan_to_num(std) if np.isfinite(std).any() else None,
+                          capsize=2, color=colors[design], label=design,
+                          error_kw={"ecolor": "k", "lw": 0.8})
+            for patch in bars.patches:
+                patch.set_gid(design_gid(design))
         ax.set_xticks(xs, missions)
         ax.set_ylabel(label, fontsize=8)
+        if metric in _COUNT_METRICS:
+            integer_axis(ax, "y")
         ax.axhline(0.0, color="k", lw=0.5)
-        ax.grid(True, axis="y", lw=0.4, alpha=0.5)
-    for ax in axes.flat[len(metrics):]:
+        light_grid(ax, axis="y")
+    for ax in axes.flat[len(drawn):]:
         ax.set_visible(False)
-    handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(designs), 6),
-               fontsize=8)
+    handles = [Line2D([], [], color=colors[d], lw=6, label=d) for d in designs]
+    notes = ["bars: mean over the Monte Carlo samples that flew; whiskers: their standard "
+             "deviation"]
+    if dropped:
+        names = [REALITY_GAP_METRICS.get(m, (m,))[0].split(" [")[0] for m in dropped]
+        notes.append("zero for every design and mission, so not drawn: " + ", ".join(names))
+    fig.legend(handles=handles, loc="outside lower center", ncols=min(len(designs), 6),
+               fontsize=8, frameon=False, title="\n".join(notes), title_fontsize=7)
     fig.suptitle("Reality gap: low-fidelity reference vs emulator flight", fontsize=10)
-    return save_figure(fig, path)
+    return plot_style.save_figure(fig, path)

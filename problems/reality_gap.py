@@ -16,7 +16,11 @@ numbers, the run's seed), and reports per mission
   ``thrust_integral_difference`` (flown minus reference) [N s];
 * the deterministic (no disturbance) values under ``deterministic``.
 
-It also writes the paper's results figure of each design (``flights_<label>``).
+It also records what the paper's results figure of each design shows
+(``flights_<label>.npz``, :class:`~daimyo_mdao.problems.figures.FlightFigureData`),
+from which the run's plots (``flights_<label>.png/.pdf``) are drawn and redrawn by
+``daimyo report``. Designs are named as in ``summary.json`` (``baseline``, ``D1``, ...:
+:mod:`daimyo_mdao.design_labels`).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from typing import Any, Mapping
 import numpy as np
 import openmdao.api as om
 
+from daimyo_mdao.design_labels import BASELINE_LABEL, spread_selection
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.evaluation import Evaluator, emulator_settings
 from daimyo_mdao.problems.problem_spec import ProblemSpec
@@ -47,6 +52,8 @@ def design_gap(
     plot_path: str | Path | None = None,
     title: str = "",
     problem: ProblemSpec | None = None,
+    record_path: str | Path | None = None,
+    label: str = "",
 ) -> dict[str, Any]:
     """Fly one design's references in the emulator and measure the reality gap.
 
@@ -69,9 +76,14 @@ def design_gap(
     plot_path : str or Path, optional
         Write the reference-vs-flown figure there (PNG; PDF beside it).
     title : str
-        Figure title.
+        Figure title (default: ``label``).
     problem : ProblemSpec, optional
         The co-design problem (default: the paper's tail-sitter).
+    record_path : str or Path, optional
+        Write what the figure shows there (``.npz``,
+        :meth:`~daimyo_mdao.problems.figures.FlightFigureData.save`).
+    label : str
+        The design's label (``baseline``, ``D1``, ...).
 
     Returns
     -------
@@ -81,7 +93,11 @@ def design_gap(
     from daimyo_mdao.components.flight.controller import gains_array
     from daimyo_mdao.components.flight.disturbances import Disturbances
     from daimyo_mdao.components.flight.emulator import build_emulator
-    from daimyo_mdao.problems.figures import plot_flights  # the paper's results figure
+    from daimyo_mdao.problems.figures import (  # the paper's results figure
+        draw_flights,
+        flight_figure_data,
+        reference_trims,
+    )
 
     problem = ProblemSpec.paper() if problem is None else problem
     res = Evaluator(problem, budget, seed, gains=gains, record_flights=True).evaluate(design)
@@ -119,40 +135,45 @@ def design_gap(
         }
         out[name] = rec
     out["success"] = bool(stoch.all_success)
-    if plot_path is not None:
-        plot_flights(refs, stoch, Path(plot_path), title=title, also_pdf=True,
-                     limits=problem.limits)
+    if plot_path is not None or record_path is not None:
+        data = flight_figure_data(refs, stoch, label=label,
+                                  trims=reference_trims(refs, det_em.controller),
+                                  limits=problem.limits)
+        if record_path is not None:
+            data.save(record_path)
+        if plot_path is not None:
+            draw_flights(data, plot_path, title=title or None)
     return out
 
 
 def run_gap_post(folder: Path, summary: dict[str, Any], budget: Budget, seed: int,
                  problem: ProblemSpec | None = None, max_designs: int = 3) -> None:
-    """``run_daimyo`` post step: the reality gap of the baseline and the first Pareto designs.
+    """``run_daimyo`` post step: the reality gap of the baseline and some Pareto designs.
 
-    Adds ``summary["reality_gap"]`` (label -> per-mission table) and writes
-    ``flights_<label>.png/.pdf`` and ``reality_gap.png/.pdf``.
+    The Pareto designs are ``max_designs`` of ``summary["pareto"]`` spread along the
+    front (:func:`daimyo_mdao.design_labels.spread_selection`: ``D1``, the last and
+    between). Adds ``summary["reality_gap"]`` (label -> per-mission table) and writes
+    ``flights_<label>.npz`` per design that flew (the run's plots are drawn from
+    them); records of an earlier finish of the same folder are replaced.
     """
-    from daimyo_mdao.plots import plot_reality_gap
-
+    folder = Path(folder)
     selected: list[tuple[str, Mapping[str, float], Mapping[str, float]]] = []
     base = summary.get("baseline") or {}
     if base.get("success"):
-        selected.append(("baseline", base["variables"], base["gains"]))
-    for k, p in enumerate(summary.get("pareto", [])[:max_designs]):
-        if p.get("gains"):
-            selected.append((f"pareto{k + 1}", p["variables"], p["gains"]))
+        selected.append((BASELINE_LABEL, base["variables"], base["gains"]))
+    pareto = [p for p in summary.get("pareto", []) if p.get("gains")]
+    for k in spread_selection(len(pareto), max_designs):
+        p = pareto[k]
+        selected.append((p.get("label", f"D{k + 1}"), p["variables"], p["gains"]))
+    for old in folder.glob("flights_*"):  # redrawn from the new records by the run's plots
+        if old.suffix in (".npz", ".png", ".pdf"):
+            old.unlink()
     table: dict[str, Any] = {}
     for label, design, gains in selected:
         try:
             table[label] = design_gap(design, gains, budget, seed,
-                                      plot_path=Path(folder) / f"flights_{label}.png",
-                                      title=f"{label}: reference (dashed) vs emulator (solid)",
-                                      problem=problem)
+                                      record_path=folder / f"flights_{label}.npz",
+                                      problem=problem, label=label)
         except om.AnalysisError as exc:
             table[label] = {"success": False, "error": str(exc)}
     summary["reality_gap"] = table
-    names = (ProblemSpec.paper() if problem is None else problem).mission_names
-    rows = {lab: {m: v for m, v in t.items() if m in names}
-            for lab, t in table.items() if t.get("success")}
-    if rows:
-        plot_reality_gap(rows, Path(folder) / "reality_gap.png")

@@ -12,12 +12,19 @@ A run folder (see :mod:`daimyo_mdao.runfolder`) ends up holding
     the baseline design's evaluation (always done, so every result shows what
     the optimisation gained over it);
 ``summary.json``
-    ``pareto`` (designs with variables, gains, mean, variance), ``baseline``,
-    ``n_evaluations``, ``n_failed``, ``wall_time_s`` (DESIGN.md contract) plus
-    ``hypervolume_history``, ``reality_gap``, ``budget``, ``seed``;
+    ``pareto`` (designs with label, variables, gains, mean, variance; sorted by
+    increasing mean, labelled ``D1 .. Dn``), ``baseline``, ``n_evaluations``,
+    ``n_failed``, ``wall_time_s`` (DESIGN.md contract) plus ``hypervolume_history``
+    and ``hypervolume_reference_point``, ``reality_gap`` (by label), ``budget``,
+    ``seed``;
+``flights_<label>.npz``
+    what the flights figure of each design of the reality gap shows
+    (:class:`~daimyo_mdao.problems.figures.FlightFigureData`);
 plots
     ``pareto``, ``planforms``, ``convergence``, ``reality_gap`` and
-    ``flights_<design>`` (PNG and PDF).
+    ``flights_<label>`` (PNG and PDF), all drawn by :func:`write_plots` from the
+    files above, so that :func:`report` redraws every one. A design has one label
+    and one colour in all of them (:mod:`daimyo_mdao.design_labels`).
 """
 
 from __future__ import annotations
@@ -38,14 +45,20 @@ from daimyo_mdao.components.design import (
     DESIGN_VARIABLE_NAMES,
     DESIGN_VARIABLES,
     GAIN_NAMES,
-    preset_design,
+)
+from daimyo_mdao.design_labels import (
+    BASELINE_LABEL,
+    pareto_label,
+    pareto_number,
+    pareto_order,
+    spread_selection,
 )
 from daimyo_mdao.drivers.resume import recorded_iterations
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.jsonio import write_json
 from daimyo_mdao.pareto import hypervolume_history, pareto_indices, run_reference_point
 from daimyo_mdao.problems.budget import Budget
-from daimyo_mdao.problems.problem_file import problem_to_dict
+from daimyo_mdao.problems.problem_file import problem_from_dict, problem_to_dict
 from daimyo_mdao.problems.problem_spec import ProblemSpec
 from daimyo_mdao.runfolder import (
     CASES_FILE,
@@ -119,17 +132,20 @@ def summarize(folder: Path, wall_time_s: float | None = None) -> dict[str, Any]:
         baseline = json.loads((folder / BASELINE_FILE).read_text(encoding="utf-8"))
     ok = np.isfinite(objs).all(axis=1) if rows else np.zeros(0, bool)
     hv_hist: list[float] = []
+    ref = None
     if ok.any():
         # after each evaluation, with the driver's reference point (daimyo_mdao.pareto):
         # the same numbers as its progress lines and hypervolume_history (no constraints:
         # successful is feasible)
         initial = recorded_iterations(folder / CASES_FILE) == 0
-        hv_hist = hypervolume_history(objs, ok, run_reference_point(objs, ok, initial))
+        ref = run_reference_point(objs, ok, initial)
+        hv_hist = hypervolume_history(objs, ok, ref)
     pareto = []
-    for i in par:
+    par = par[pareto_order(objs[par, 0], objs[par, 1])] if len(par) else par
+    for k, i in enumerate(par):
         r = rows[i]
-        entry = {"counter": r["counter"], "variables": r["design"], "gains": r["gains"],
-                 "mean": r["mean"], "variance": r["variance"]}
+        entry = {"label": pareto_label(k), "counter": r["counter"], "variables": r["design"],
+                 "gains": r["gains"], "mean": r["mean"], "variance": r["variance"]}
         if baseline and baseline.get("success"):
             entry["dominates_baseline"] = bool(
                 r["mean"] < baseline["mean"] and r["variance"] < baseline["variance"])
@@ -144,40 +160,111 @@ def summarize(folder: Path, wall_time_s: float | None = None) -> dict[str, Any]:
         "n_failed": int(sum(not r["success"] for r in rows)),
         "wall_time_s": wall_time_s,
         "hypervolume_history": hv_hist,
+        "hypervolume_reference_point": None if ref is None else [float(v) for v in ref],
         "evaluations": [{"counter": r["counter"], "success": r["success"], "mean": r["mean"],
                          "variance": r["variance"]} for r in rows],
     }
     return summary
 
 
-def write_plots(folder: Path, summary: dict[str, Any]) -> list[Path]:
-    """Pareto front, planforms and convergence plots of a run folder."""
-    from daimyo_mdao.plots import plot_convergence, plot_pareto, plot_planforms
+def _problem_of(folder: Path) -> ProblemSpec:
+    """Return the problem of a run folder (``run.json``'s problem file, else the paper's)."""
+    meta = _read_json(folder / "run.json") or {}
+    if meta.get("problem_file"):
+        try:
+            return problem_from_dict(meta["problem_file"])
+        except BadInputError:
+            pass  # an unreadable record: the paper's bounds still draw
+    return ProblemSpec.paper()
+
+
+def write_plots(folder: Path, summary: dict[str, Any],
+                max_planforms: int = 6) -> list[Path]:
+    """Draw every figure of a run folder from ``summary`` and the folder's records.
+
+    ``pareto``, ``planforms`` (the bounds, the baseline, the designs of the reality
+    gap and up to ``max_planforms`` Pareto designs spread along the front),
+    ``convergence`` (per evaluation), ``reality_gap`` (from ``summary["reality_gap"]``)
+    and ``flights_<label>`` (from ``flights_<label>.npz``). Names and colours follow
+    ``summary["pareto"]``'s labels.
+
+    Parameters
+    ----------
+    folder : Path
+        The run folder.
+    summary : dict
+        Its ``summary.json`` content (:func:`summarize`, plus ``reality_gap``).
+    max_planforms : int
+        Pareto designs drawn in the planform figure beside those of the reality gap.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    from daimyo_mdao.plot_style import HYPERVOLUME_AXIS_LABEL, OBJECTIVE_SHORT_LABELS
+    from daimyo_mdao.plots import plot_convergence, plot_pareto, plot_planforms, plot_reality_gap
 
     folder = Path(folder)
+    problem = _problem_of(folder)
     ev = summary["evaluations"]
-    means = [e["mean"] if e["mean"] is not None else np.nan for e in ev]
-    variances = [e["variance"] if e["variance"] is not None else np.nan for e in ev]
+    means = np.array([np.nan if e["mean"] is None else e["mean"] for e in ev], dtype=float)
+    variances = np.array([np.nan if e["variance"] is None else e["variance"] for e in ev],
+                         dtype=float)
     success = [bool(e["success"]) for e in ev]
     counters = [e["counter"] for e in ev]
-    pidx = [counters.index(p["counter"]) for p in summary["pareto"]]
+    pareto = summary["pareto"]
+    labels = [p.get("label") or pareto_label(k) for k, p in enumerate(pareto)]
+    pidx = [counters.index(p["counter"]) for p in pareto]
     base = summary.get("baseline") or {}
     bl = (base["mean"], base["variance"]) if base.get("success") else None
-    paths = []
-    paths += plot_pareto(means, variances, success, pidx, bl, folder / "pareto.png")
-    designs = {"baseline": preset_design("baseline")}
-    for k, p in enumerate(summary["pareto"][:6]):
-        designs[f"Pareto {k + 1}"] = p["variables"]
-    lower = {n: DESIGN_VARIABLES[n].lower for n in DESIGN_VARIABLE_NAMES}
-    upper = {n: DESIGN_VARIABLES[n].upper for n in DESIGN_VARIABLE_NAMES}
+    paths = plot_pareto(means, variances, success, pidx, bl, folder / "pareto.png",
+                        labels=labels)
+
+    gap = summary.get("reality_gap") or {}
+    shown = set(spread_selection(len(pareto), max_planforms))
+    shown |= {k for k, lab in enumerate(labels) if lab in gap}
+    designs = {BASELINE_LABEL: base.get("variables") or problem.baseline_design}
+    designs.update({labels[k]: pareto[k]["variables"] for k in sorted(shown)})
+    spec = problem.variable_map
+    lower = {n: spec[n].lower for n in DESIGN_VARIABLE_NAMES}
+    upper = {n: spec[n].upper for n in DESIGN_VARIABLE_NAMES}
     paths += plot_planforms(designs, (lower, upper), folder / "planforms.png")
+
     hv = summary.get("hypervolume_history") or []
-    if hv:
-        best_mean = np.fmin.accumulate(np.where(np.isfinite(means), means, np.inf))
-        best_var = np.fmin.accumulate(np.where(np.isfinite(variances), variances, np.inf))
-        best = {"best mean": np.where(np.isfinite(best_mean), best_mean, np.nan),
-                "best variance": np.where(np.isfinite(best_var), best_var, np.nan)}
-        paths += plot_convergence(hv, best, folder / "convergence.png")
+    if len(hv) == len(ev) and ev:
+        n_initial = (summary.get("budget") or {}).get("n_initial")
+        paths += plot_convergence(
+            hv, {"mean": means, "variance": variances}, success, folder / "convergence.png",
+            n_initial=n_initial, objective_labels=dict(zip(("mean", "variance"),
+                                                           OBJECTIVE_SHORT_LABELS)),
+            named=dict(zip(pidx, labels)), baseline=bl,
+            reference_point=summary.get("hypervolume_reference_point"),
+            hypervolume_label=HYPERVOLUME_AXIS_LABEL)
+
+    missions = summary.get("missions") or list(problem.mission_names)
+    rows = {lab: {m: v for m, v in t.items() if m in missions}
+            for lab, t in gap.items() if isinstance(t, dict) and any(m in t for m in missions)}
+    if rows:
+        paths += plot_reality_gap(rows, folder / "reality_gap.png")
+    paths += _draw_flight_records(folder, gap)
+    return paths
+
+
+def _draw_flight_records(folder: Path, gap: dict[str, Any]) -> list[Path]:
+    """Draw ``flights_<label>`` from each ``flights_<label>.npz`` of the reality gap's designs."""
+    from daimyo_mdao.problems.figures import FlightFigureData, draw_flights
+
+    def order(label: str) -> tuple[int, int]:
+        k = pareto_number(label)
+        return (0, 0) if label == BASELINE_LABEL else (1, k if k is not None else 10**9)
+
+    paths: list[Path] = []
+    for label in sorted(gap, key=order):
+        record = folder / f"flights_{label}.npz"
+        if record.is_file():
+            data = FlightFigureData.load(record)
+            paths += draw_flights(data, folder / f"flights_{label}.png")
     return paths
 
 
@@ -334,7 +421,12 @@ def _finish_run(folder: Path, prob: om.Problem, baseline: dict[str, Any], budget
 
 
 def report(folder: str | Path) -> list[Path]:
-    """Rewrite ``summary.json``'s plots from a recorded run folder."""
+    """Redraw every figure of a recorded run folder (:func:`write_plots`); return the files.
+
+    From ``summary.json`` when the run finished (the reality gap and the
+    ``flights_<label>.npz`` records included), else from ``cases.sql`` alone (a killed
+    run: Pareto, planforms and convergence).
+    """
     folder = Path(folder)
     if not (folder / "run.json").exists():
         raise BadInputError(f"{str(folder)!r} holds no recorded run (run.json missing)")

@@ -347,7 +347,9 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
         The hypervolume is that of the feasible evaluations so far, in model units, with
         the reference point of the evaluations so far (:meth:`_reference_point`): once
         the initial design is done, the value ``hypervolume_history`` and
-        ``summary.json`` hold for the same evaluations.
+        ``summary.json`` hold for the same evaluations. Before, the reference point is
+        not fixed yet and no number is printed (``summary.json`` holds the values of
+        those evaluations with the reference point of the whole initial design).
         """
         recs = self._records
         n, n_fail = len(recs), sum(not r.success for r in recs)
@@ -361,8 +363,11 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
             hv = hypervolume(np.array(ys), ref) * self._volume_factor()
         elapsed = time.perf_counter() - getattr(self, "_run_t0", time.perf_counter())
         new = n - getattr(self, "_run_n_resumed", 0)
-        text = (f"{n}/{planned} designs, {n_fail} failed, hypervolume {hv:.4g}, "
-                f"elapsed {_hms(elapsed)}")
+        # the reference point is fixed once the initial design is done: no number before
+        n_doe = sum(r.iteration == 0 for r in recs)
+        doe_done = n_doe >= min(self._n_initial(), planned) or n_doe < n
+        hv_text = f"hypervolume {hv:.4g}" if doe_done else "hypervolume after the initial design"
+        text = f"{n}/{planned} designs, {n_fail} failed, {hv_text}, elapsed {_hms(elapsed)}"
         if new > 0 and planned > n:
             text += f", about {_hms(elapsed / new * (planned - n))} left at most"
         return text

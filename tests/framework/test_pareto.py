@@ -106,10 +106,10 @@ def test_acquisition_re_exports_the_same_functions():
 
 
 def test_plot_pareto_draws_the_modules_front_when_none_is_given(tmp_path, monkeypatch):
-    from daimyo_mdao import plots
+    from daimyo_mdao import plot_style, plots
 
     figs = []
-    monkeypatch.setattr(plots, "save_figure", lambda fig, path: figs.append(fig) or [])
+    monkeypatch.setattr(plot_style, "save_figure", lambda fig, path, **kw: figs.append(fig) or [])
     mean = np.array([1.0, 2.0, 3.0, 0.5, np.nan])
     var = np.array([3.0, 1.0, 2.0, 0.1, 0.0])
     ok = np.array([True, True, True, False, False])  # the failed (0.5, 0.1) is no Pareto design

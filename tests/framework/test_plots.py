@@ -2,9 +2,10 @@
 
 import numpy as np
 import pytest
+from matplotlib.container import BarContainer
 from matplotlib.figure import Figure
 
-from daimyo_mdao import plots
+from daimyo_mdao import design_labels, plot_style, plots
 from daimyo_mdao.components.design import DESIGN_VARIABLES, preset_design
 from daimyo_mdao.components.geometry.mass import geometry_and_mass
 
@@ -15,13 +16,13 @@ MISSIONS = ("cruise", "turn", "takeoff", "landing")
 def captured(monkeypatch):
     """Keep every figure the plot functions save, to inspect what was drawn."""
     figs = []
-    original = plots.save_figure
+    original = plot_style.save_figure
 
-    def save(fig, path):
+    def save(fig, path, **kwargs):
         figs.append(fig)
-        return original(fig, path)
+        return original(fig, path, **kwargs)
 
-    monkeypatch.setattr(plots, "save_figure", save)
+    monkeypatch.setattr(plot_style, "save_figure", save)
     return figs
 
 
@@ -64,6 +65,14 @@ def test_pareto_writes_png_and_pdf_and_draws_the_staircase(tmp_path, captured):
     n_failed = int((~ok).sum())
     assert f"failed ({n_failed}, 2 without values)" in labels
     assert "baseline" in labels and f"Pareto set ({len(idx)})" in labels
+    # D1 .. Dn by increasing mean, each in its label's colour
+    names = [t.get_text() for t in ax.texts]
+    assert names == [f"D{k + 1}" for k in range(len(idx))]
+    for k, name in enumerate(names):
+        (marker,) = [a for a in ax.lines if a.get_gid() == plots.design_gid(name)]
+        assert marker.get_xdata()[0] == pytest.approx(pm[k])
+        assert marker.get_color() == design_labels.design_color(name)
+    assert "[N s]" in ax.get_xlabel() and "[N$^2$ s$^2$]" in ax.get_ylabel()
 
 
 def test_pareto_checks_its_inputs(tmp_path):
@@ -142,21 +151,50 @@ def test_draw_planform_on_own_axes():
 
 # ---------------------------------------------------------------- convergence
 
-def test_convergence_mapping_and_array(tmp_path, captured):
+def test_convergence_per_evaluation_with_failures(tmp_path, captured):
     rng = np.random.default_rng(1)
-    hv = np.maximum.accumulate(rng.random(25))
-    best = np.minimum.accumulate(rng.uniform(50, 150, (25, 2)), axis=0)
-    p1 = plots.plot_convergence(hv, {"mean": best[:, 0], "variance": best[:, 1]},
-                                tmp_path / "conv", n_initial=8)
+    n = 25
+    ok = rng.random(n) > 0.25
+    objs = rng.uniform(50, 150, (n, 2))
+    objs[~ok] = np.nan
+    hv = np.maximum.accumulate(rng.random(n))
+    p1 = plots.plot_convergence(hv, {"mean": objs[:, 0], "variance": objs[:, 1]}, ok,
+                                tmp_path / "conv", n_initial=8,
+                                objective_labels={"mean": "mean [N s]"},
+                                named={int(np.flatnonzero(ok)[0]): "D1"}, baseline=(100.0, 90.0))
     _assert_written(p1, "conv")
-    p2 = plots.plot_convergence(hv, best, tmp_path / "conv2.pdf")
+    p2 = plots.plot_convergence(hv, objs, None, tmp_path / "conv2.pdf")
     _assert_written(p2, "conv2")
     f1, f2 = captured
-    assert len(f1.axes) == len(f2.axes) == 3
-    np.testing.assert_allclose(f1.axes[0].lines[0].get_ydata(), hv)
-    np.testing.assert_allclose(f1.axes[2].lines[0].get_ydata(), best[:, 1])
-    assert f1.axes[1].get_ylabel() == "best mean"
-    assert f2.axes[1].get_ylabel() == "best objective 1"
+    axes = [ax for ax in f1.axes]
+    assert len(axes) == len(f2.axes) == 3
+    np.testing.assert_allclose(axes[0].lines[0].get_ydata(), hv)
+    # every successful evaluation as a dot at its evaluation number, best so far as steps
+    dots = axes[2].lines[0]
+    np.testing.assert_array_equal(dots.get_xdata(), np.flatnonzero(ok) + 1)
+    np.testing.assert_allclose(dots.get_ydata(), objs[ok, 1])
+    best = axes[2].lines[1].get_ydata()
+    assert np.all(np.diff(best[np.isfinite(best)]) <= 0)
+    assert axes[1].get_ylabel() == "mean [N s]" and axes[2].get_ylabel() == "variance"
+    assert f2.axes[1].get_ylabel() == "objective 1"
+    assert axes[-1].get_xlabel() == "evaluation"
+    ticks = [t for t in axes[-1].get_xticks() if 0.5 <= t <= n + 0.5]
+    assert ticks and all(float(t).is_integer() for t in ticks)
+    # failed evaluations marked in every panel, counted in the legend
+    for ax in axes:
+        crosses = [ln for ln in ax.lines if ln.get_marker() == "x"]
+        assert len(crosses) == 1
+        np.testing.assert_array_equal(crosses[0].get_xdata(), np.flatnonzero(~ok) + 1)
+    assert f"failed ({int((~ok).sum())})" in [t.get_text() for t in f1.legends[0].texts]
+    assert any(ln.get_gid() == plots.design_gid("D1") for ln in axes[1].lines)
+    assert not any("best best" in ax.get_ylabel() for ax in axes)
+
+
+def test_convergence_checks_lengths(tmp_path):
+    with pytest.raises(ValueError, match="one value per evaluation"):
+        plots.plot_convergence([1.0, 2.0], {"mean": [1.0]}, None, tmp_path / "c")
+    with pytest.raises(ValueError, match="success"):
+        plots.plot_convergence([1.0, 2.0], {"mean": [1.0, 2.0]}, [True], tmp_path / "c")
 
 
 # ---------------------------------------------------------------- reality gap
@@ -183,6 +221,7 @@ def test_reality_gap_nested_and_rows_agree(tmp_path, captured):
     panels = [ax for ax in f1.axes if ax.get_visible()]
     assert len(panels) == 4                         # four metrics present
     assert panels[0].get_ylabel().startswith("RMS position")
+    assert all(ax.get_ylabel().endswith("]") for ax in panels)  # every one with its unit
     heights = [[p.get_height() for p in ax.patches] for ax in panels]
     heights2 = [[p.get_height() for p in ax.patches] for ax in f2.axes if ax.get_visible()]
     np.testing.assert_allclose(heights, heights2)
@@ -199,3 +238,40 @@ def test_reality_gap_rejects_empty(tmp_path):
     with pytest.raises(ValueError, match="no numeric metric"):
         plots.plot_reality_gap([{"design": "a", "mission": "cruise", "note": "x"}],
                                tmp_path / "g")
+
+
+def test_reality_gap_drops_all_zero_metrics_and_counts_on_integers(tmp_path, captured):
+    rng = np.random.default_rng(4)
+    table = _gap_table(rng)
+    for per in table.values():
+        for m in MISSIONS:
+            per[m]["n_failed"] = 0
+            per[m]["thrust_integral_mean"] = 10 + rng.random()
+            per[m]["thrust_integral_std"] = 0.5
+    plots.plot_reality_gap(table, tmp_path / "gap")
+    fig = captured[-1]
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    labels = [ax.get_ylabel() for ax in panels]
+    assert not any("failed" in lab for lab in labels)             # all zero: no panel
+    assert "failed Monte Carlo samples" in fig.legends[0].get_title().get_text()
+    flown = panels[labels.index("thrust integral, flown [N s]")]
+    bars = [c for c in flown.containers if isinstance(c, BarContainer)]
+    assert bars and all(c.errorbar is not None for c in bars)   # the std as whiskers
+    table["D1"]["turn"]["n_failed"] = 2
+    plots.plot_reality_gap(table, tmp_path / "gap2")
+    panels = [ax for ax in captured[-1].axes if ax.get_visible()]
+    (count,) = [ax for ax in panels if ax.get_ylabel().startswith("failed")]
+    ticks = [t for t in count.get_yticks() if count.get_ylim()[0] <= t <= count.get_ylim()[1]]
+    assert all(float(t).is_integer() for t in ticks)
+    # one colour per design, the label's
+    for design in ("baseline", "D1", "D2"):
+        bars = [p for p in count.patches if p.get_gid() == plots.design_gid(design)]
+        assert len(bars) == len(MISSIONS)
+        assert {p.get_facecolor()[:3] for p in bars} == {
+            tuple(plot_style_rgb(design_labels.design_color(design)))}
+
+
+def plot_style_rgb(color):
+    from matplotlib.colors import to_rgb
+
+    return to_rgb(color)
