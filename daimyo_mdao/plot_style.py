@@ -49,20 +49,23 @@ OBJECTIVE_SHORT_LABELS: tuple[str, str] = (
 HYPERVOLUME_AXIS_LABEL = "hypervolume\n[N$^3$ s$^3$]"
 
 
-def new_figure(width: float, height: float) -> Figure:
+def new_figure(width: float, height: float, layout: str | None = "constrained") -> Figure:
     """Return a matplotlib figure on the Agg canvas (never pyplot: no backend change).
 
     Parameters
     ----------
     width, height : float
         Size [in].
+    layout : str or None
+        Layout engine; None for margins set by hand (a figure of many panels, where
+        the constrained layout costs seconds).
 
     Returns
     -------
     matplotlib.figure.Figure
-        With the constrained layout.
+        The figure.
     """
-    fig = Figure(figsize=(width, height), layout="constrained")
+    fig = Figure(figsize=(width, height), layout=layout)
     FigureCanvasAgg(fig)
     return fig
 

@@ -295,7 +295,14 @@ def draw_flights(data: FlightFigureData, path: str | Path, title: str | None = N
         The files written.
     """
     ncol = len(data.missions)
-    fig = plot_style.new_figure(3.6 * ncol + 0.6, 11.6)
+    width, height = 3.6 * ncol + 0.6, 11.6
+    legend_cols = 5 if width > 11.0 else (2 if width > 7.5 else 1)
+    legend_rows = math.ceil(5 / legend_cols)
+    # margins by hand (in inches): the constrained layout of 5 x M panels costs seconds
+    fig = plot_style.new_figure(width, height, layout=None)
+    fig.subplots_adjust(left=0.8 / width, right=1.0 - 0.12 / width,
+                        bottom=(0.6 + 0.22 * legend_rows) / height, top=1.0 - 0.6 / height,
+                        wspace=0.2, hspace=0.14)
     axes = fig.subplots(len(ROWS), ncol, squeeze=False, sharex="col")
     lim = data.limits
     for j, m in enumerate(data.missions):
@@ -331,11 +338,11 @@ def draw_flights(data: FlightFigureData, path: str | Path, title: str | None = N
                Line2D([], [], color=FAILED_COLOR, ls="none", marker="x", ms=7, mew=2,
                       label="crash of a failed sample"),
                Line2D([], [], color="k", ls=":", lw=0.6, label="input limits")]
-    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8,
-               frameon=False)
+    fig.legend(handles=handles, loc="lower center", ncols=legend_cols, fontsize=8,
+               frameon=False, bbox_to_anchor=(0.5, 0.08 / height))
     if title is None:
         title = (f"{data.label}: " if data.label else "") + "flights in the reality emulator"
-    fig.suptitle(title, fontsize=11)
+    fig.suptitle(title, fontsize=11, y=1.0 - 0.12 / height, va="top")
     formats = ("png", "pdf") if also_pdf else ("png",)
     return plot_style.save_figure(fig, path, formats=formats, tight=False)
 

@@ -106,3 +106,15 @@ def test_hypervolume_is_in_model_units(run, lines_and_summary):
     np.testing.assert_allclose(prob.driver.hypervolume_ref_point, ref_model * [1.0, SCALER])
     scaled = hypervolume(y_scaled[ev.feasible], prob.driver.hypervolume_ref_point)
     assert scaled == pytest.approx(SCALER * hist[-1], rel=1e-12)
+
+
+def test_progress_lines_print_no_hypervolume_before_the_reference_point_is_fixed(
+        lines_and_summary):
+    """The reference point is fixed when the initial design (6 evaluations) is done: from
+    then on every line prints summary.json's value, before it none (no moving number)."""
+    lines, summary = lines_and_summary
+    hist = summary["hypervolume_history"]
+    for line in lines[:5]:
+        assert "hypervolume after the initial design" in line
+    for k in range(5, 9):
+        assert _printed(lines[k]) == pytest.approx(hist[k], rel=1e-3)

@@ -49,13 +49,6 @@ def test_pareto_and_hypervolume_known_values():
     assert hypervolume_2d(pts[[0, 1, 3]], np.array([5.0, 6.0])) == pytest.approx(4 + 9 + 1)
 
 
-@pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run") / "out"
-    assert run_daimyo("tiny", out, seed=0) == 0
-    return out
-
-
 def test_tiny_run_writes_the_contract_files(tiny_run):
     out = tiny_run
     for name in ("run.json", "cases.sql", "summary.json", "baseline.json", "pareto.png",
@@ -103,7 +96,7 @@ def test_reality_gap_equals_a_fly_at_the_run_settings(tiny_run, tmp_path, capsys
     summary = json.loads((tiny_run / "summary.json").read_text())
     gap = summary["reality_gap"]
     labelled = [("baseline", summary["baseline"])] + [
-        (f"pareto{k + 1}", p) for k, p in enumerate(summary["pareto"])]
+        (p["label"], p) for p in summary["pareto"]]
     checked = 0
     for label, entry in labelled:
         if label not in gap or not gap[label].get("success"):
