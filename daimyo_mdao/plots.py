@@ -181,7 +181,8 @@ def plot_pareto(
         pm, pv = mean[idx][order], var[idx][order]
         stair_x = np.repeat(pm, 2)[1:]
         stair_y = np.repeat(pv, 2)[:-1]
-        ax.plot(stair_x, stair_y, color="0.25", lw=1.0, zorder=3,
+        ax.plot(stair_x, stair_y, color="0.25", lw=1.0, zorder=3)
+        ax.plot([], [], color="0.25", lw=1.0, marker="o", ms=7, mfc="w", mec="k", mew=0.6,
                 label=f"Pareto set ({idx.size})")
         colors = design_colors(names)
         for j in order:

@@ -125,9 +125,19 @@ def test_tiny_run_refuses_a_second_run_and_report_rewrites_plots(tiny_run):
     with pytest.raises(BadInputError, match="different seed"):
         run_daimyo("tiny", tiny_run, seed=1, resume=True)
     assert sorted(p.name for p in tiny_run.iterdir()) == before
-    (tiny_run / "pareto.png").unlink()
+    # report redraws every figure of the run, flights and reality gap included
+    summary = json.loads((tiny_run / "summary.json").read_text())
+    figures = {"pareto", "planforms", "convergence", "reality_gap"} | {
+        f"flights_{label}" for label, t in summary["reality_gap"].items() if "cruise" in t}
+    plots = [p for p in tiny_run.glob("*.p[dn][fg]") if not p.name.startswith("xdsm")]
+    drawn = {p.name for p in plots}
+    assert drawn == {f"{n}.{ext}" for n in figures for ext in ("png", "pdf")}
+    for p in plots:
+        p.unlink()
     paths = report(tiny_run)
-    assert (tiny_run / "pareto.png").is_file() and paths
+    assert sorted(p.name for p in paths) == sorted(drawn)
+    for p in paths:
+        assert p.is_file() and p.stat().st_size > 2_000, p.name
 
 
 def test_readme_commands_and_ci():
