@@ -36,8 +36,8 @@ from daimyo_mdao.components.attitude import euler_to_rotation
 from daimyo_mdao.components.constants import PAPER_LIMITS, ActuatorLimits
 from daimyo_mdao.design_labels import COMPONENT_COLORS, FAILED_COLOR
 
-__all__ = ["MissionFlights", "FlightFigureData", "reference_trims", "flight_figure_data",
-           "draw_flights", "plot_flights", "plot_references"]
+__all__ = ["MissionFlights", "FlightFigureData", "reference_trims", "design_trims",
+           "flight_figure_data", "draw_flights", "plot_flights", "plot_references"]
 
 _DEG = 180.0 / math.pi
 
@@ -182,6 +182,32 @@ def reference_trims(refs: Sequence[Any], controller: Any) -> list[np.ndarray]:
         v_loc = np.einsum("jin,nj->in", rot, xi[:, 6:9])        # R^T v_global
         out.append(np.asarray(controller.trim_deflection(v_loc), dtype=float))
     return out
+
+
+def design_trims(refs: Sequence[Any], coefficients: Any, aero: Any,
+                 limits: ActuatorLimits = PAPER_LIMITS) -> list[np.ndarray]:
+    """Elevon trim along each reference of a design, from its aero block's trim schedule.
+
+    Parameters
+    ----------
+    refs : sequence of ReferenceTrajectory
+        One per mission.
+    coefficients : LFCoefficients
+        The design's low-fidelity model (the controller's).
+    aero : AeroResult or mapping
+        The aero block's results (``delta_star alpha_star incidence trim_slope``).
+    limits : ActuatorLimits
+        The vehicle's input limits (the trim is limited to the elevon range).
+
+    Returns
+    -------
+    list of ndarray
+        As :func:`reference_trims`, with the controller the emulator flies.
+    """
+    from daimyo_mdao.components.flight.controller import CascadedController, trim_kwargs
+
+    controller = CascadedController(coefficients, limits=limits, **trim_kwargs(aero))
+    return reference_trims(refs, controller)
 
 
 def _last_finite(a: np.ndarray) -> tuple[int, np.ndarray]:

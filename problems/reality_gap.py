@@ -94,9 +94,9 @@ def design_gap(
     from daimyo_mdao.components.flight.disturbances import Disturbances
     from daimyo_mdao.components.flight.emulator import build_emulator
     from daimyo_mdao.problems.figures import (  # the paper's results figure
+        design_trims,
         draw_flights,
         flight_figure_data,
-        reference_trims,
     )
 
     problem = ProblemSpec.paper() if problem is None else problem
@@ -137,7 +137,8 @@ def design_gap(
     out["success"] = bool(stoch.all_success)
     if plot_path is not None or record_path is not None:
         data = flight_figure_data(refs, stoch, label=label,
-                                  trims=reference_trims(refs, det_em.controller),
+                                  trims=design_trims(refs, res.coefficients, res.aero,
+                                                     problem.limits),
                                   limits=problem.limits)
         if record_path is not None:
             data.save(record_path)

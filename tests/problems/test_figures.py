@@ -172,3 +172,18 @@ def test_no_sample_flew_draws_the_longest_failed(tmp_path, captured):
     figures.draw_flights(data, tmp_path / "f.png")
     title = captured[0].axes[0].get_title()
     assert title.startswith("takeoff: 0/5 samples flew") and "longest failed" in title
+
+
+def test_design_trims_follow_the_controllers_trim_schedule():
+    """At the operating point's angle of attack the trim is delta_star; off it the slope acts."""
+    from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
+
+    coefficients = LFCoefficients(m=1.0, I_xx=0.01, I_yy=0.02, I_zz=0.03, lT_y=0.2, K_L=0.5,
+                                  K_D=0.05, K_phi=0.02, K_theta=0.03, K_psi=0.01)
+    aero = {"delta_star": 0.07, "alpha_star": 0.10, "incidence": 0.02, "trim_slope": -0.5}
+    theta = np.array([-0.08, -0.03, -0.13])        # alpha = -theta: 0.08 (trim), 0.03, 0.13
+    xi = np.zeros((3, 12))
+    xi[:, 5] = theta
+    xi[:, 6] = 15.0                                # well above the fade-in speeds
+    (trim,) = figures.design_trims([SimpleNamespace(xi=xi)], coefficients, aero)
+    np.testing.assert_allclose(trim, 0.07 - 0.5 * (-theta - 0.08), atol=1e-12)
