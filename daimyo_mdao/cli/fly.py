@@ -32,7 +32,7 @@ from daimyo_mdao.cli.common import (
 )
 from daimyo_mdao.cli.trajectory import CSV_COLUMNS as REFERENCE_CSV_COLUMNS
 from daimyo_mdao.errors import BadInputError
-from daimyo_mdao.problems.figures import plot_flights
+from daimyo_mdao.problems.figures import design_trims, plot_flights
 
 #: Columns of the flown ``DIR/<mission>.csv``: the trajectory files' plus ``sample`` first
 #: (DESIGN.md "Trajectory files").
@@ -220,8 +220,11 @@ def run(args: argparse.Namespace) -> int:
             write_csv(res, m, out_dir / f"{name}.csv")
         progress(f"fly: wrote {len(names)} CSV file(s) to {out_dir}")
     if plot_path is not None:
+        # the reference elevons drawn as absolute deflections (trim plus deviation)
+        trims = (design_trims(refs, ev.coefficients, ev.aero, problem.limits)
+                 if ev.aero is not None else None)
         written = plot_flights(refs, res, plot_path, title=f"{args.design}",
-                               limits=problem.limits)
+                               limits=problem.limits, trims=trims)
         progress(f"fly: wrote {written}")
     failures = None
     if args.explain:
