@@ -57,8 +57,8 @@ def _remove_command_line_hooks(prob: om.Problem) -> None:
 class SubproblemComp(om.ExplicitComponent):
     """Run an inner problem (and its driver) as one explicit component.
 
-    Options
-    -------
+    Parameters
+    ----------
     problem_factory : callable
         Zero-argument callable returning a new, not yet set-up ``om.Problem``
         with its driver attached.
