@@ -1,15 +1,19 @@
 """Computational budgets of the DAIMYO run, as frozen dataclasses.
 
-A budget fixes every knob that trades run time for fidelity. Two are named:
+A budget fixes every knob that trades run time for fidelity. Three are named
+(:data:`BUDGET_NAMES`):
 
+``tiny``
+    Smoke tests: 3 Sobol designs and one BO iteration, 2 Monte Carlo samples (a few
+    minutes on 2 cores; not a meaningful front).
 ``quick``
-    The default of ``make run``: finishes within about ten minutes on a
-    2-core machine and still shows a real Pareto front (small DoE, few
-    Monte Carlo samples, a small tuning budget).
+    The default of ``make run``: about ten minutes on a 2-core machine, and still
+    shows a real Pareto front (small DoE, few Monte Carlo samples, a small tuning
+    budget).
 ``paper``
     The paper's settings: Sobol DoE of 11 d - 5 = 127 designs, up to 200 BO
     iterations, stop at 0.1 % of the first iteration's improvement, the
-    paper's 100-state aero DoE and its tuning loop.
+    paper's 100-state aero DoE and its tuning loop (hours).
 
 Other budgets come from a TOML file whose keys are the field names below
 (``name`` optional); unknown keys, wrong types and out-of-range values are
@@ -26,6 +30,9 @@ from pathlib import Path
 from typing import Any
 
 from daimyo_mdao.errors import BadInputError
+
+#: The named budgets, smallest first.
+BUDGET_NAMES: tuple[str, ...] = ("tiny", "quick", "paper")
 
 
 @dataclass(frozen=True)
@@ -130,13 +137,13 @@ class Budget:
 
     @classmethod
     def named(cls, spec: str | Path) -> "Budget":
-        """Return a named budget (``quick``, ``paper``, ``tiny``) or load a TOML file."""
-        if isinstance(spec, str) and spec in ("quick", "paper", "tiny"):
+        """Return a named budget (:data:`BUDGET_NAMES`) or load a TOML file."""
+        if isinstance(spec, str) and spec in BUDGET_NAMES:
             return getattr(cls, spec)()
         path = Path(spec)
         if path.suffix.lower() != ".toml" and not path.exists():
-            raise BadInputError(f"unknown budget {str(spec)!r}; choose quick, paper or a "
-                                "TOML file")
+            raise BadInputError(f"unknown budget {str(spec)!r}; choose "
+                                f"{', '.join(BUDGET_NAMES)} or a TOML file of Budget fields")
         return cls.from_toml(path)
 
     @classmethod

@@ -44,6 +44,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="daimyo",
         description="DAIMYO first-time-right dynamic design of a tail-sitter on OpenMDAO.",
+        epilog="Run 'daimyo COMMAND --help' for a command's options and examples; "
+               "'make docs' builds the documentation (docs/). Example: daimyo aero --design "
+               "baseline. Exit status of every command: 0 ok, 1 a run, a flight or an "
+               "analysis failed, 2 bad input (one 'error: ...' line on stderr, nothing "
+               "written).",
     )
     parser.add_argument("--version", action="version", version=f"daimyo-mdao {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)

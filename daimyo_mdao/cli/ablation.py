@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from daimyo_mdao.cli.common import add_subcommand
 from daimyo_mdao.cli.run import add_run_options
 
 #: Studies and their default output folders.
@@ -28,14 +29,18 @@ STUDIES: dict[str, Path] = {
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the subcommand."""
-    p = sub.add_parser(
-        "ablation", help="the paper's ablations: no reality emulator, or a static design",
+    p = add_subcommand(
+        sub, "ablation", summary="the paper's ablations: no reality emulator, or a static design",
         description="Run an ablation study of the paper and fly its designs in the reality "
-                    "emulator. no-emulator: the nested co-design on the low-fidelity plant; "
-                    "static: maximum trimmed L/D at the baseline's mass.",
-    )
+                    "emulator. no-emulator: the nested co-design on the low-fidelity plant, "
+                    "then each Pareto design tuned and flown in the emulator; static: maximum "
+                    "trimmed L/D at the baseline's mass, then flown. Writes a run folder as "
+                    "'daimyo run' does, with an 'ablation' entry in summary.json.",
+        examples=("daimyo ablation --study no-emulator --budget quick",
+                  "daimyo ablation --study static --budget tiny --out out/static"),
+        failure="the run failed")
     p.add_argument("--study", required=True, choices=tuple(STUDIES),
-                   help="which ablation (no-emulator or static)")
+                   help="which ablation: " + " or ".join(STUDIES))
     add_run_options(p)
     for action in p._actions:
         if action.dest == "out":

@@ -12,6 +12,7 @@ from daimyo_mdao.cli.common import (
     add_design_option,
     add_json_option,
     add_problem_option,
+    add_subcommand,
     print_json,
     print_table,
     problem_of,
@@ -37,7 +38,17 @@ _DEGREES = ("alpha_star", "delta_star", "incidence")
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the subcommand."""
-    p = sub.add_parser("aero", help="AVL aerodynamics of one design: K's, trim, surrogates")
+    p = add_subcommand(
+        sub, "aero", summary="AVL aerodynamics of one design: K's, trim, surrogates",
+        description="Run the XDSM's VLM block on one design: AVL (through OptVL) trims the "
+                    "wing, fits the trimmed polar, finds the operating point of maximum "
+                    "trimmed L/D, derives the phi-theory coefficients K_L K_D K_phi K_theta "
+                    "K_psi there and fits the kriging surrogates of AVL's six coefficients "
+                    "the reality emulator flies. About 25 s on 2 cores; nothing is written. "
+                    "Angles are printed in degrees, as the paper's table.",
+        examples=("daimyo aero --design baseline",
+                  "daimyo aero --design design1 --json --n-doe 60 --validation 0"),
+        failure="AVL could not analyse or trim the design")
     add_design_option(p)
     add_problem_option(p)
     add_json_option(p)
@@ -48,7 +59,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--airfoil", default=None, metavar="FILE",
                    help="airfoil coordinate file, Selig format (default: packaged MH45)")
     p.add_argument("--surrogate", choices=("gpx", "krg"), default="gpx",
-                   help="SMT kriging model (default gpx)")
+                   help="SMT kriging model: gpx or krg (default gpx)")
     p.add_argument("--seed", type=int, default=0, help="seed of the DoE (default 0)")
     p.set_defaults(run=run)
 

@@ -5,11 +5,79 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import textwrap
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Sequence
 
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.jsonio import to_jsonable
+
+#: Names a ``--budget`` takes besides a TOML file (``problem``: the problem file's own).
+BUDGET_CHOICES: tuple[str, ...] = ("tiny", "quick", "paper", "problem")
+#: ``--budget`` metavar, every choice listed.
+BUDGET_METAVAR = "|".join(BUDGET_CHOICES) + "|FILE"
+#: Help width of descriptions and epilogs (argparse's own text wraps to the terminal).
+_WIDTH = 88
+
+
+def _fill(text: str) -> str:
+    return "\n\n".join(textwrap.fill(" ".join(par.split()), _WIDTH, break_on_hyphens=False,
+                                      break_long_words=False)
+                        for par in text.strip().split("\n\n"))
+
+
+def exit_status_text(failure: str | None, ok: str = "ok") -> str:
+    """Return the ``exit status:`` paragraph of a subcommand's help.
+
+    Parameters
+    ----------
+    failure : str or None
+        What exit status 1 means for the subcommand (e.g. ``"a flight failed"``);
+        ``None`` where the subcommand has no such outcome.
+    ok : str
+        What exit status 0 means.
+    """
+    bad = "2 bad input (one 'error: ...' line on stderr, nothing written)"
+    if failure is None:
+        return (f"exit status: 0 {ok}, {bad}; 1 (a run, flight or analysis failed) does "
+                "not occur here")
+    return f"exit status: 0 {ok}, 1 {failure}, {bad}"
+
+
+def add_subcommand(sub: argparse._SubParsersAction, name: str, *, summary: str,
+                   description: str, examples: Sequence[str],
+                   failure: str | None, ok: str = "ok") -> argparse.ArgumentParser:
+    """Add a subcommand parser with the help every subcommand carries.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``daimyo`` subparsers.
+    name : str
+        Subcommand name.
+    summary : str
+        One line for ``daimyo --help``.
+    description : str
+        What the subcommand does (paragraphs separated by blank lines).
+    examples : sequence of str
+        Command lines shown under ``Examples:`` in the epilog (at least one).
+    failure : str or None
+        What exit status 1 means (see :func:`exit_status_text`).
+    ok : str
+        What exit status 0 means (default ``"ok"``).
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The subcommand's parser.
+    """
+    if not examples:
+        raise ValueError(f"subcommand {name!r} needs an example")
+    head = "Example:" if len(examples) == 1 else "Examples:"
+    epilog = "\n".join([head, *(f"  {e}" for e in examples), "",
+                        _fill(exit_status_text(failure, ok))])
+    return sub.add_parser(name, help=summary, description=_fill(description),
+                          epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter)
 
 
 def add_design_option(parser: argparse.ArgumentParser) -> None:
@@ -85,6 +153,13 @@ def problem_of(args: argparse.Namespace) -> Any:
 
 def budget_of(spec: str, problem: Any) -> Any:
     """Return the budget ``spec`` names (``problem`` for the problem file's own)."""
-    from daimyo_mdao.problems.budget import Budget
+    from daimyo_mdao.problems.budget import BUDGET_NAMES, Budget
 
-    return problem.budget if spec == "problem" else Budget.named(spec)
+    if spec == "problem":
+        return problem.budget
+    if spec not in BUDGET_NAMES and Path(spec).suffix.lower() != ".toml" \
+            and not Path(spec).exists():
+        raise BadInputError(f"unknown budget {spec!r}; choose {', '.join(BUDGET_NAMES)}, "
+                            "problem (the problem file's [budget]) or a TOML file of "
+                            "Budget fields")
+    return Budget.named(spec)

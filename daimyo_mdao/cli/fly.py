@@ -20,9 +20,11 @@ from typing import Any
 import numpy as np
 
 from daimyo_mdao.cli.common import (
+    BUDGET_METAVAR,
     add_design_option,
     add_json_option,
     add_problem_option,
+    add_subcommand,
     budget_of,
     print_json,
     problem_of,
@@ -42,16 +44,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the subcommand."""
     from daimyo_mdao.uncertainty import DEFAULT_SAMPLES
 
-    p = sub.add_parser(
-        "fly",
-        help="closed-loop flights of the four missions in the reality emulator",
+    p = add_subcommand(
+        sub, "fly",
+        summary="closed-loop flights of the missions in the reality emulator",
         description="Fly the design's reference trajectories closed loop in the reality "
                     "emulator (HF aerodynamics, 100 Hz control with delay and first-order "
-                    "hold, disturbances) over Monte Carlo samples.",
-        epilog="exit status: 0 every flight flew, 1 a flight (or the tuning, or an "
-               "analysis of the design) failed, 2 bad input (nothing written). "
-               "Example: daimyo fly --design baseline --samples 16 --explain",
-    )
+                    "hold, disturbances) over Monte Carlo samples, and print per mission the "
+                    "tracking errors and thrust integrals and overall the mean and variance "
+                    "of the summed thrust integral (the two objectives of the outer loop).",
+        examples=("daimyo fly --design baseline --samples 16 --explain",
+                  "daimyo fly --design design1 --gains paper --no-disturbances --plot d1.png",
+                  "daimyo fly --design my_design.json --tune --json"),
+        failure="a flight (or the tuning, or an analysis of the design) failed",
+        ok="every flight flew")
     add_design_option(p)
     add_json_option(p)
     p.add_argument("--gains", default="tuned", metavar="tuned|paper|FILE",
@@ -62,7 +67,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tune", action="store_true",
                    help="tune the gains first (FCP, Bayesian optimisation); --gains is unused")
     add_problem_option(p)
-    p.add_argument("--budget", default="paper", metavar="quick|paper|tiny|problem|FILE",
+    p.add_argument("--budget", default="paper", metavar=BUDGET_METAVAR,
                    help="settings of the design evaluation (aero DoE, trajectory nodes, "
                         "samples, tuning budget): a named budget, 'problem' (the problem "
                         "file's) or a TOML file (default: paper; a run's reality gap is "
@@ -75,7 +80,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-disturbances", action="store_true",
                    help="deterministic emulator (one flight per mission, as the paper's figures)")
     p.add_argument("--aero", choices=("hf", "lf"), default="hf",
-                   help="emulator aerodynamics: hf = AVL surrogates (default), lf = phi-theory")
+                   help="emulator aerodynamics: hf (AVL surrogates, the default) or lf "
+                        "(the phi-theory model)")
     p.add_argument("--tune-initial", type=int, default=None, metavar="N",
                    help="initial Sobol points of the tuning BO (default: TuningSettings)")
     p.add_argument("--tune-iterations", type=int, default=None, metavar="N",
@@ -97,6 +103,11 @@ def _load_gains(spec: str, design_spec: str) -> dict[str, float]:
 
     if spec == "paper":
         return preset_gains(design_spec if design_spec in PRESETS else "baseline")
+    if spec not in ("tuned", *PRESETS) and not Path(spec).exists() \
+            and Path(spec).suffix.lower() != ".json":
+        raise BadInputError(f"unknown gain set {spec!r}; choose tuned, paper, a preset's "
+                            f"({', '.join(PRESETS)}) or a JSON file with kq_p kq_d kq_i "
+                            "kp_p kp_d kp_i")
     # "tuned" or a file
     return load_gains(spec)
 

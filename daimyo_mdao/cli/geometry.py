@@ -8,6 +8,7 @@ from daimyo_mdao.cli.common import (
     add_design_option,
     add_json_option,
     add_problem_option,
+    add_subcommand,
     print_json,
     print_table,
     problem_of,
@@ -18,12 +19,14 @@ from daimyo_mdao.components.geometry.mass import _SCALAR_META, SCALAR_OUTPUTS, g
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the subcommand."""
-    p = sub.add_parser(
-        "geometry", help="geometry, mass and inertia of one design",
+    p = add_subcommand(
+        sub, "geometry", summary="geometry, mass and inertia of one design",
         description="Planform, mass, centre of gravity, inertia and lever arms of one design "
-                    "(the XDSM's geometry and mass block).",
-        epilog="exit status: 0 ok, 2 bad input. Example: daimyo geometry --design design1 "
-               "--json --mass-model paper")
+                    "(the XDSM's geometry and mass block). Instant; nothing is written.",
+        examples=("daimyo geometry --design baseline",
+                  "daimyo geometry --design design1 --json --mass-model paper",
+                  "daimyo geometry --design my_design.json --problem my_drone.toml"),
+        failure=None)
     add_design_option(p)
     add_problem_option(p)
     add_json_option(p)

@@ -9,6 +9,7 @@ from pathlib import Path
 from daimyo_mdao.cli.common import (
     add_json_option,
     add_problem_option,
+    add_subcommand,
     print_json,
     problem_of,
     progress,
@@ -21,11 +22,14 @@ PROBLEM_MODULE = "daimyo_mdao.problems.daimyo_tailsitter"
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the subcommand."""
-    p = sub.add_parser(
-        "n2", help="write OpenMDAO's N2 diagram of the assembled model (HTML)",
+    p = add_subcommand(
+        sub, "n2", summary="write OpenMDAO's N2 diagram of the assembled model (HTML)",
         description="Assemble the DAIMYO problem (build_problem, then setup; nothing is run) "
-                    "and write OpenMDAO's N2 viewer as one HTML file.",
-    )
+                    "and write OpenMDAO's N2 viewer of the outer model as one HTML file. "
+                    "The same as 'openmdao n2 problems/daimyo_tailsitter.py'.",
+        examples=("daimyo n2 --out n2.html",
+                  "daimyo n2 --out my_drone_n2.html --problem my_drone.toml"),
+        failure="the assembled problem is missing from this installation")
     p.add_argument("--out", default="n2.html", metavar="FILE",
                    help="output HTML file (default: n2.html)")
     add_problem_option(p)

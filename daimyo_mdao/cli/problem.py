@@ -5,23 +5,23 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from daimyo_mdao.cli.common import add_json_option, print_json
+from daimyo_mdao.cli.common import add_json_option, add_subcommand, print_json
 from daimyo_mdao.errors import BadInputError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the subcommand."""
-    p = sub.add_parser(
-        "problem", help="write or check a problem file (your own drone and missions)",
+    p = add_subcommand(
+        sub, "problem", summary="write or check a problem file (your own drone and missions)",
         description="A problem file (TOML) describes a whole co-design problem: the design "
                     "variables with their bounds (or fixed), the fixed masses and foam "
                     "density, the thrust and elevon limits, the airfoil, the missions, the "
-                    "disturbances, the gain bounds and a default budget. Every command takes "
-                    "it with --problem FILE.",
-        epilog="exit status: 0 ok, 2 bad input (nothing written). Example: daimyo problem "
-               "--write my_drone.toml, edit it, then daimyo run --problem my_drone.toml "
-               "--budget tiny",
-    )
+                    "disturbances, the gain bounds and a default budget. Every command but "
+                    "report takes it with --problem FILE.",
+        examples=("daimyo problem --write my_drone.toml",
+                  "daimyo problem --check my_drone.toml",
+                  "daimyo run --problem my_drone.toml --budget tiny --out out/mine"),
+        failure=None)
     grp = p.add_mutually_exclusive_group(required=True)
     grp.add_argument("--write", metavar="FILE",
                      help="write the paper's tail-sitter as a problem file (refuses to "

@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from daimyo_mdao.cli.common import add_problem_option, budget_of, problem_of
+from daimyo_mdao.cli.common import (
+    BUDGET_METAVAR,
+    add_problem_option,
+    add_subcommand,
+    budget_of,
+    problem_of,
+)
 
 
 def _seed(text: str) -> int:
@@ -20,10 +26,11 @@ def _seed(text: str) -> int:
 
 def add_run_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``run`` and ``ablation``."""
-    p.add_argument("--budget", default=None, metavar="quick|paper|tiny|FILE",
-                   help="budget: quick (the default without --problem; minutes), paper "
-                        "(the paper's: hours), tiny (smoke test) or a TOML file of Budget "
-                        "fields; default with --problem: the problem file's [budget]")
+    p.add_argument("--budget", default=None, metavar=BUDGET_METAVAR,
+                   help="tiny (smoke test: a few minutes), quick (the default without "
+                        "--problem: about ten minutes on 2 cores), paper (the paper's "
+                        "settings: hours), problem (the problem file's [budget], the default "
+                        "with --problem) or a TOML file of Budget fields")
     add_problem_option(p)
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default out/)")
     p.add_argument("--resume", action="store_true",
@@ -33,22 +40,29 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the subcommands."""
-    p = sub.add_parser(
-        "run", help="the whole DAIMYO architecture (outer BO around the loops)",
+    p = add_subcommand(
+        sub, "run", summary="the whole DAIMYO architecture (outer BO around the inner loops)",
         description="Run the nested co-design: the outer multi-objective Bayesian optimisation "
                     "of the design variables, each design evaluated through its trajectories, "
                     "gain tuning and Monte Carlo flights in the reality emulator. Writes "
-                    "DIR/cases.sql, summary.json, run.json, baseline.json and the plots.",
-        epilog="exit status: 0 ok, 2 bad input (nothing written). Example: daimyo run "
-               "--budget quick --out out/ (under MPI: .venv/bin/mpiexec -n 2 .venv/bin/daimyo "
-               "run ...)")
+                    "DIR/run.json, cases.sql, baseline.json, summary.json, the XDSM and the "
+                    "plots; progress goes to stderr. A folder holding another run is refused; "
+                    "--resume continues a killed run without repeating a case.",
+        examples=("daimyo run --budget quick --out out/",
+                  "daimyo run --resume --budget quick --out out/",
+                  "daimyo run --problem my_drone.toml --budget tiny --out out/mine",
+                  ".venv/bin/mpiexec -n 2 -x OMP_NUM_THREADS=1 .venv/bin/daimyo run "
+                  "--budget quick --out out/"),
+        failure="the run failed")
     add_run_options(p)
     p.set_defaults(run=run)
-    r = sub.add_parser(
-        "report", help="plots and summary from a recorded run folder",
+    r = add_subcommand(
+        sub, "report", summary="redraw the figures of a recorded run folder",
         description="Redraw the figures of a recorded run folder (also of a run that was "
-                    "killed before it finished).",
-        epilog="exit status: 0 ok, 2 bad input. Example: daimyo report out/")
+                    "killed before it finished: the summary is then rebuilt from cases.sql) "
+                    "and print the paths written.",
+        examples=("daimyo report out/",),
+        failure="a figure could not be drawn")
     r.add_argument("folder", metavar="DIR", help="run folder (holds run.json, cases.sql)")
     r.set_defaults(run=run_report)
 

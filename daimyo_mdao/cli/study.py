@@ -12,7 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from daimyo_mdao.cli.common import add_problem_option
+from daimyo_mdao.cli.common import BUDGET_METAVAR, add_problem_option, add_subcommand
+from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES
 
 
 def _seed(text: str) -> int:
@@ -27,25 +28,35 @@ def _seed(text: str) -> int:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the subcommand."""
-    p = sub.add_parser(
-        "study", help="parameter study: DOE sweep of one or two design variables",
+    names = ", ".join(f"{n} [{DESIGN_VARIABLES[n].units or '-'}]"
+                      for n in DESIGN_VARIABLE_NAMES)
+    p = add_subcommand(
+        sub, "study", summary="parameter study: DOE sweep of one or two design variables",
         description="Sweep one or two design variables (full factorial or Latin hypercube) "
                     "through the whole inner loop, the others at the baseline; record every "
-                    "case and plot mean and variance of the thrust integral.",
-    )
-    p.add_argument("--var", required=True, metavar="NAME", help="swept design variable")
-    p.add_argument("--var2", default=None, metavar="NAME", help="second swept design variable")
+                    "case (cases.sql, study.json) and plot mean and variance of the thrust "
+                    "integral.\n\n"
+                    f"Design variables (--var, --var2): {names}.",
+        examples=("daimyo study --var y_tip --levels 5",
+                  "daimyo study --var y_tip --var2 c_sym --levels 3 --budget tiny",
+                  "daimyo study --var f_con --levels 6 --method lhs --range 0.55 0.7"),
+        failure="the study failed")
+    p.add_argument("--var", required=True, metavar="NAME",
+                   help="swept design variable: " + ", ".join(DESIGN_VARIABLE_NAMES))
+    p.add_argument("--var2", default=None, metavar="NAME",
+                   help="second swept design variable (the same names)")
     p.add_argument("--levels", required=True, type=int, metavar="N",
                    help="levels per variable (fullfact: N or N x N cases; lhs: N cases), >= 2")
     p.add_argument("--method", choices=("fullfact", "lhs"), default="fullfact",
-                   help="design of experiments (default fullfact)")
+                   help="design of experiments: fullfact or lhs (default fullfact)")
     p.add_argument("--range", nargs=2, type=float, default=None, metavar=("LO", "HI"),
                    dest="range1", help="range of --var within its bounds (m, deg, -)")
     p.add_argument("--range2", nargs=2, type=float, default=None, metavar=("LO", "HI"),
                    help="range of --var2 within its bounds")
-    p.add_argument("--budget", default=None, metavar="quick|paper|tiny|FILE",
-                   help="inner-loop budget preset or TOML file (default quick; with "
-                        "--problem: the problem file's [budget])")
+    p.add_argument("--budget", default=None, metavar=BUDGET_METAVAR,
+                   help="inner-loop budget: tiny, quick (the default without --problem), "
+                        "paper, problem (the problem file's [budget], the default with "
+                        "--problem) or a TOML file of Budget fields")
     add_problem_option(p)
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output folder (default out/study-<var>[-<var2>])")

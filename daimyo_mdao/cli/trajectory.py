@@ -11,9 +11,11 @@ from typing import Any
 import numpy as np
 
 from daimyo_mdao.cli.common import (
+    BUDGET_METAVAR,
     add_design_option,
     add_json_option,
     add_problem_option,
+    add_subcommand,
     budget_of,
     print_json,
     problem_of,
@@ -33,19 +35,24 @@ CSV_COLUMNS = (
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the subcommand."""
-    p = sub.add_parser(
-        "trajectory",
-        help="optimal reference trajectories (pre-problem + flat B-spline OCP) per mission",
+    p = add_subcommand(
+        sub, "trajectory",
+        summary="optimal reference trajectories (pre-problem + flat B-spline OCP) per mission",
         description="Solve the boundary-condition pre-problem and the flatness-based B-spline "
-                    "trajectory optimisation of each mission with the low-fidelity model.",
-    )
+                    "trajectory optimisation of each mission with the low-fidelity model: "
+                    "the geometry and aero blocks give its coefficients, or "
+                    "--lf-coefficients replaces them (e.g. the paper's own).",
+        examples=("daimyo trajectory --design baseline --mission all --save refs/ "
+                  "--plot refs.png",
+                  "daimyo trajectory --lf-coefficients lf.json --mission cruise --json"),
+        failure="a mission's trajectory is infeasible")
     add_design_option(p)
     add_problem_option(p)
     add_json_option(p)
     p.add_argument("--mission", default="all", metavar="NAME|all",
                    help="mission to solve: one of the problem's (the paper's: cruise, turn, "
                         "takeoff, landing) or all (default)")
-    p.add_argument("--budget", default="paper", metavar="quick|paper|tiny|problem|FILE",
+    p.add_argument("--budget", default="paper", metavar=BUDGET_METAVAR,
                    help="settings of the aero block and the reference grid (default paper)")
     p.add_argument("--seed", type=int, default=0, help="seed of the aero DoE (default 0)")
     p.add_argument("--save", metavar="DIR", default=None,
