@@ -125,3 +125,17 @@ def test_changelog_and_readme():
     readme = " ".join((REPO / "README.md").read_text(encoding="utf-8").split())
     assert PAPER_TITLE in readme.replace("*", "")
     assert "make docs" in readme and all(a in readme for a in PAPER_AUTHORS)
+
+
+def test_the_pictured_xdsm_is_the_models(tmp_path):
+    # docs/_static/xdsm.png is rendered from xdsm/daimyo_xdsm.pdf, compiled from
+    # xdsm/daimyo_xdsm.tikz: that file must be what the architecture draws today
+    # (regenerate: python xdsm/make_xdsm.py with LaTeX, then
+    # pdftoppm -png -r 110 -singlefile xdsm/daimyo_xdsm.pdf docs/_static/xdsm)
+    from daimyo_mdao.problems.tailsitter_architecture import TAILSITTER_ARCHITECTURE
+    from daimyo_mdao.xdsm import write_xdsm
+
+    files = write_xdsm(TAILSITTER_ARCHITECTURE, tmp_path, name="daimyo_xdsm", build=False)
+    assert files.tikz.read_text() == (REPO / "xdsm" / "daimyo_xdsm.tikz").read_text()
+    png = (DOCS / "_static" / "xdsm.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 50_000
