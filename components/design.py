@@ -140,7 +140,8 @@ def _as_float_map(obj: Mapping[str, Any], names: tuple[str, ...], what: str) -> 
     unknown = sorted(set(obj) - set(names))
     missing = [n for n in names if n not in obj]
     if unknown:
-        raise BadInputError(f"unknown {what} variable(s): {', '.join(unknown)}")
+        raise BadInputError(f"unknown {what} variable(s): {', '.join(unknown)}; the "
+                            f"{what} variables are {', '.join(names)}")
     if missing:
         raise BadInputError(f"missing {what} variable(s): {', '.join(missing)}")
     out = {}

@@ -179,7 +179,8 @@ class Budget:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
-            raise BadInputError(f"unknown budget field(s) in {where}: {', '.join(unknown)}")
+            raise BadInputError(f"unknown budget field(s) in {where}: {', '.join(unknown)}; "
+                                f"known: {', '.join(f.name for f in fields(cls))}")
         return cls(**data)
 
     def to_dict(self) -> dict[str, Any]:

@@ -167,3 +167,22 @@ def test_xdsm_bad_base_name_is_bad_input(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("error: --name 'a b'")
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("argv, known", [
+    (["geometry", "--design", "design_misspelt_variable.json"], DESIGN_VARIABLE_NAMES),
+    (["fly", "--gains", "gains_unknown.json"], ("kq_p", "kq_d", "kq_i", "kp_p", "kp_d", "kp_i")),
+    (["run", "--budget", "budget_unknown_key.toml"], ("n_initial", "max_iterations",
+                                                      "trajectory_nodes")),
+])
+def test_unknown_names_in_files_are_listed_with_the_known_ones(argv, known, capsys, tmp_path):
+    from pathlib import Path
+
+    corpus = Path(__file__).resolve().parents[1] / "bad_inputs"
+    argv = [a if not a.endswith((".json", ".toml")) else str(corpus / a) for a in argv]
+    if argv[0] == "run":
+        argv += ["--out", str(tmp_path / "o")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: unknown")
+    assert all(name in err for name in known)
