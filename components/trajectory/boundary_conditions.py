@@ -503,7 +503,7 @@ def solve_boundary_conditions(
         prob.set_val(f.name, f.initial)
     result = prob.run_driver()
     if not result.success:
-        raise om.AnalysisError(f"pre-problem of {mission.name} failed: {result.message}")
+        raise om.AnalysisError(f"pre-problem of {mission.name} failed: {result.exit_status}")
     _check_feasible(prob, limits)
     return BoundaryConditions(
         mission=mission.name,

@@ -275,6 +275,17 @@ def _inertia(c: LFCoefficients) -> np.ndarray:
     return np.array([c.I_xx, c.I_yy, c.I_zz])
 
 
+def blowing_thrust(t):
+    """Thrust that blows a slipstream, ``max(T, 0)``, written once for numpy and CasADi.
+
+    ``(T + |T|) / 2``: ``T`` itself, bit for bit, for ``T >= 0`` and 0 below. A
+    propeller pulls no negative slipstream, and an optimiser's iterate with ``T < 0``
+    (outside the thrust limits, which hold only at its solution) must not drive ``w_i =
+    v_x |v| + kappa T_j`` through zero, where the elevons of the flat map are singular.
+    """
+    return 0.5 * (t + abs(t))
+
+
 def lf_torque(vxs, t1, t2, d1, d2, k_phi, k_theta, k_psi, lt_y, kappa, k_mut):
     """Torque of Eq. (forces) with prop wash, written once for numpy and CasADi.
 
@@ -304,8 +315,9 @@ def lf_torque(vxs, t1, t2, d1, d2, k_phi, k_theta, k_psi, lt_y, kappa, k_mut):
     tuple
         ``(tau_x, tau_y, tau_z)`` [N m], each shaped as the inputs.
     """
-    anti = kappa * (t1 * d2 - t2 * d1)     # slipstream part of w_2 d_2 - w_1 d_1
-    sym = kappa * (t2 * d1 + t1 * d2)      # slipstream part of w_1 d_1 + w_2 d_2
+    p1, p2 = blowing_thrust(t1), blowing_thrust(t2)
+    anti = kappa * (p1 * d2 - p2 * d1)     # slipstream part of w_2 d_2 - w_1 d_1
+    sym = kappa * (p2 * d1 + p1 * d2)      # slipstream part of w_1 d_1 + w_2 d_2
     tau_x = k_phi * vxs * (d2 - d1) + k_phi * anti
     tau_y = k_theta * vxs * (d1 + d2) + k_theta * sym + k_mut * (t1 + t2)
     tau_z = k_psi * vxs * (d2 - d1) + k_psi * anti + lt_y * (t2 - t1)
@@ -327,8 +339,8 @@ def lf_elevons(tau_x, tau_y, thrust, t1, t2, vxs, k_phi, k_theta, kappa, k_mut):
     """
     rx = tau_x / k_phi
     ry = (tau_y - k_mut * thrust) / k_theta
-    w1 = vxs + kappa * t2
-    w2 = vxs + kappa * t1
+    w1 = vxs + kappa * blowing_thrust(t2)
+    w2 = vxs + kappa * blowing_thrust(t1)
     return (ry - rx) / (2 * w1), (rx + ry) / (2 * w2)
 
 

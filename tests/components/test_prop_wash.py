@@ -351,3 +351,35 @@ def test_flatness_round_trip_through_hover():
     # without prop wash the same manoeuvre needs unbounded elevons at hover
     _, u_paper = flat_to_state_input(*flat(np.array([1e-3])), C0)
     assert np.abs(u_paper[0, 2:4]).max() > 1.0
+
+
+def test_negative_thrust_blows_no_slipstream():
+    # an optimiser's iterate below the thrust limit: the elevon behind it sees the free
+    # stream only, so w_i never crosses zero (the flat map's elevons stay finite)
+    from daimyo_mdao.components.trajectory.lf_model import lf_elevons
+
+    args = dict(vxs=50.0, k_phi=0.02, k_theta=0.01, kappa=13.4, k_mut=-5.6e-4)
+    at_zero = lf_elevons(0.01, 0.02, 10.0, 10.0, 0.0, **args)
+    below = lf_elevons(0.01, 0.02, 10.0, 10.0, -400.0, **args)
+    assert below == at_zero
+    assert np.all(np.isfinite(below))
+
+
+def test_takeoff_pre_problem_with_prop_wash_keeps_the_thrust_optimum():
+    # the baseline's AVL-based coefficients (quick budget) with its prop wash: the force
+    # equation holds no elevon term, so the pre-problem's optimum is the paper model's;
+    # the elevons need less deflection (an iterate with T < 0 once made it diverge)
+    from daimyo_mdao.components.trajectory.boundary_conditions import (
+        solve_boundary_conditions,
+    )
+
+    avl = LFCoefficients(m=2.377915, I_xx=0.11089073, I_yy=0.02819391991, I_zz=0.13908464991,
+                         lT_y=0.35, K_L=0.59329067184, K_D=0.0047196031, K_phi=0.0197924299,
+                         K_theta=0.0096065267, K_psi=0.00123538479, kappa=13.4253417782,
+                         K_muT=-0.000557260815)
+    paper_model = dataclasses.replace(avl, kappa=0.0, K_muT=0.0)
+    off = solve_boundary_conditions("takeoff", paper_model)
+    on = solve_boundary_conditions("takeoff", avl)
+    assert on.T == pytest.approx(off.T, rel=1e-5)
+    assert on.free["x_out"] == pytest.approx(off.free["x_out"], rel=1e-5)
+    assert on.thrust_integral == pytest.approx(off.thrust_integral, rel=1e-5)
