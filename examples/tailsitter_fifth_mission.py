@@ -15,7 +15,6 @@ The same problem as a file: ``daimyo problem --write p.toml``, add a
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -50,14 +49,9 @@ def build_problem(budget: Budget | None = None, seed: int = 0) -> om.Problem:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the co-design into a run folder (``cases.sql``, ``summary.json``, plots)."""
-    from daimyo_mdao.problems.run import run_daimyo
+    from daimyo_mdao.problems.run import script_main
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--budget", default="tiny", help="tiny (default), quick, paper or TOML")
-    p.add_argument("--out", type=Path, default=Path("out") / "five-missions")
-    p.add_argument("--seed", type=int, default=0)
-    args = p.parse_args(argv)
-    return run_daimyo(args.budget, args.out, seed=args.seed, problem=problem())
+    return script_main(problem(), Path("out") / "five-missions", __doc__.splitlines()[0], argv)
 
 
 if __name__ == "__main__":

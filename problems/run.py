@@ -29,6 +29,7 @@ plots
 
 from __future__ import annotations
 
+import argparse
 import functools
 import json
 import sys
@@ -437,3 +438,31 @@ def report(folder: str | Path) -> list[Path]:
     else:
         summary = summarize(folder)
     return write_plots(folder, summary)
+
+
+def script_main(problem: ProblemSpec, default_out: str | Path, description: str,
+                argv: list[str] | None = None) -> int:
+    """Parse ``--budget``, ``--out``, ``--seed`` and run: the ``main`` of an ``examples/`` script.
+
+    Parameters
+    ----------
+    problem : ProblemSpec
+        The co-design problem the script defines.
+    default_out : str or Path
+        Run folder when ``--out`` is not given.
+    description : str
+        The script's one-line description (its ``--help``).
+    argv : list of str, optional
+        Arguments (default: the command line).
+
+    Returns
+    -------
+    int
+        Exit status of :func:`run_daimyo`.
+    """
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--budget", default="tiny", help="tiny (default), quick, paper or TOML")
+    p.add_argument("--out", type=Path, default=Path(default_out))
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    return run_daimyo(args.budget, args.out, seed=args.seed, problem=problem)
