@@ -17,23 +17,30 @@ the baseline design's four optimised missions with the paper's low-fidelity
 coefficients (``flat_ocp``), so the low-fidelity runs need no AVL; ``--hf``
 adds the AVL surrogates of the baseline (a few seconds of AVL first).
 
-Times are CPU seconds of this process (``time.process_time``), which a loaded
-machine distorts less than wall time; wall times are printed as well. numpy is
-limited to one thread.
+Times are CPU seconds of this process (``time.process_time``, all its threads),
+which a loaded machine distorts less than wall time; wall times are printed as
+well.
 
-Run: ``python benchmarks/emulator.py [--flights-per-mission 256] [--hf]``
+``--hf`` also measures the HF emulator the way a design evaluation flies it
+before and after the BLAS limit (:attr:`EmulatorSettings.blas_threads`): the
+reference path is the same code with the process's default BLAS threads (what
+every evaluation flew until the limit existed), the new path the default of one
+thread. Both fly the same flights; the physics check flies 128 flights (4
+missions x 8 samples x 4 gain sets) of the baseline and of the paper run's first
+Sobol design on both paths and compares the thrust integral of every flight and
+the set of crashed flights. ``--json`` prints one JSON object
+(``hf_steps_per_s``, ``reference_hf_steps_per_s``, ...) instead of the text.
+
+Run: ``python benchmarks/emulator.py [--samples 16] [--gain-sets 16] [--hf] [--json]``
 """
 
 from __future__ import annotations
 
 import argparse
-import os
+import json  # noqa: E402
 import sys
 import time
 from pathlib import Path
-
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
@@ -94,6 +101,87 @@ def measure(label, aero, airframe, coeffs, refs, n_samples, n_gains, n_baseline,
     return rate, ivp_rate
 
 
+def _hf_design(name):
+    """AVL aero, geometry, AVL-based LF coefficients and references of a design."""
+    from daimyo_mdao.components.aero.analysis import aero_analysis
+    from daimyo_mdao.components.design import preset_design
+    from daimyo_mdao.components.geometry.mass import geometry_and_mass
+
+    design = preset_design(name) if name == "baseline" else _sobol_design(0)
+    aero = aero_analysis(design)
+    geo = geometry_and_mass(design)
+    coeffs = LFCoefficients.from_mapping(
+        {**{n: float(geo[n]) for n in ("m", "I_xx", "I_yy", "I_zz", "lT_y")},
+         **aero.lf_coefficients_mapping()})
+    refs = [solve_mission(m, coeffs) for m in MISSIONS]
+    return aero, geo, coeffs, refs
+
+
+def _sobol_design(k):
+    """Design ``k`` of the outer BO's scrambled Sobol DoE (seed 0), as the paper run draws it."""
+    import warnings
+
+    from scipy.stats import qmc
+
+    from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES
+
+    sampler = qmc.Sobol(len(DESIGN_VARIABLE_NAMES), scramble=True,
+                        rng=np.random.default_rng([0, 0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        u = sampler.random(k + 1)[k]
+    lo = np.array([DESIGN_VARIABLES[n].lower for n in DESIGN_VARIABLE_NAMES])
+    hi = np.array([DESIGN_VARIABLES[n].upper for n in DESIGN_VARIABLE_NAMES])
+    return dict(zip(DESIGN_VARIABLE_NAMES, (lo + u * (hi - lo)).tolist()))
+
+
+def hf_comparison(n_samples, n_gain_sets):
+    """HF emulator: the reference path (process BLAS threads) against the new default."""
+    from threadpoolctl import threadpool_info
+
+    from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
+
+    default_threads = max((i["num_threads"] for i in threadpool_info()
+                           if i["user_api"] == "blas"), default=1)
+    paths = {"reference": EmulatorSettings(blas_threads=None), "new": EmulatorSettings()}
+    out = {"blas_threads_reference": int(default_threads), "blas_threads_new": 1}
+    checks = []
+    for name in ("baseline", "sobol0"):
+        print(f"[HF] {name}: AVL surrogates and references ...")
+        aero, geo, coeffs, refs = _hf_design(name)
+        ctrl = CascadedController(coeffs, **trim_kwargs(aero))
+        ems = {k: Emulator(KrigingAeroModel(aero.surrogates), Airframe.from_geometry(geo), ctrl,
+                           Disturbances(), settings=v) for k, v in paths.items()}
+        if name == "baseline":
+            gains = (np.repeat(GAINS[None], n_gain_sets, axis=0)
+                     * np.linspace(0.8, 1.0, n_gain_sets)[:, None])
+            for key, em in ems.items():
+                em.fly(refs, gains[:1], 1)                       # warm-up
+                res, cpu, wall = timed(lambda em=em: em.fly(refs, gains, n_samples))
+                rate = res.n_flight_steps / cpu
+                out[f"{'reference_' if key == 'reference' else ''}hf_steps_per_s"] = rate
+                print(f"[HF] {key} path: {res.success.size} flights, {res.n_flight_steps} "
+                      f"flight-steps in {cpu:.2f} s CPU ({wall:.2f} s wall): "
+                      f"{rate:,.0f} flight-steps per CPU second")
+        gains4 = np.repeat(GAINS[None], 4, axis=0) * np.linspace(0.8, 1.0, 4)[:, None]
+        ra, rb = (ems[k].fly(refs, gains4, 8) for k in ("reference", "new"))
+        rel = np.abs(rb.thrust_integral / ra.thrust_integral - 1.0)
+        same = bool(np.array_equal(ra.success, rb.success))
+        checks.append({"design": name, "flights": int(ra.success.size),
+                       "flew": int(ra.success.sum()),
+                       "max_thrust_rel_diff": float(np.nanmax(rel)) if np.any(ra.success)
+                       else 0.0, "same_crash_set": same})
+        print(f"[HF] {name}: {ra.success.size} flights, {int(ra.success.sum())} flew; thrust "
+              f"integral differs by at most {checks[-1]['max_thrust_rel_diff']:.1e} "
+              f"(relative); same crashed flights: {same}")
+    out["ratio"] = out["hf_steps_per_s"] / out["reference_hf_steps_per_s"]
+    out["goal_hf_steps_per_s"] = 2e5
+    out["physics"] = checks
+    print(f"[HF] RATIO new / reference = {out['ratio']:.2f}x; flight-steps/s goal 2e5: "
+          f"{'met' if out['hf_steps_per_s'] >= 2e5 else 'not met'}")
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=16, help="samples per mission")
@@ -101,7 +189,12 @@ def main(argv=None):
     ap.add_argument("--baseline-flights", type=int, default=4,
                     help="flights of the per-flight loops (one per mission)")
     ap.add_argument("--hf", action="store_true", help="also the AVL surrogates (runs AVL)")
+    ap.add_argument("--json", action="store_true",
+                    help="print the HF comparison as one JSON object (with --hf)")
     args = ap.parse_args(argv)
+    real_stdout = sys.stdout
+    if args.json:
+        sys.stdout = sys.stderr
 
     coeffs = LFCoefficients.from_paper("baseline")
     print("references: optimising the four missions with the paper's baseline coefficients ...")
@@ -112,22 +205,9 @@ def main(argv=None):
     measure("LF", LFAeroModel(coeffs), airframe, coeffs, refs, args.samples, args.gain_sets,
             args.baseline_flights)
     if args.hf:
-        from daimyo_mdao.components.aero.analysis import aero_analysis
-        from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
-        from daimyo_mdao.components.design import preset_design
-        from daimyo_mdao.components.geometry.mass import geometry_and_mass
-
-        design = preset_design("baseline")
-        aero = aero_analysis(design)
-        geo = geometry_and_mass(design)
-        hf_coeffs = LFCoefficients.from_mapping(
-            {**{n: float(geo[n]) for n in ("m", "I_xx", "I_yy", "I_zz", "lT_y")},
-             **aero.lf_coefficients_mapping()})
-        print("references of the AVL-based coefficients ...")
-        hf_refs = [solve_mission(m, hf_coeffs) for m in MISSIONS]
-        measure("HF", KrigingAeroModel(aero.surrogates), Airframe.from_geometry(geo), hf_coeffs,
-                hf_refs, args.samples, args.gain_sets, args.baseline_flights,
-                trim=trim_kwargs(aero))
+        hf = hf_comparison(args.samples, args.gain_sets)
+        if args.json:
+            print(json.dumps(hf), file=real_stdout)
     print(f"(paper gains for reference: {preset_gains('baseline')})")
 
 

@@ -99,6 +99,14 @@ from daimyo_mdao.components.flight.reference_grid import (
     ReferenceLike,
 )
 from daimyo_mdao.errors import BadInputError
+from daimyo_mdao.threads import blas_limit
+
+#: Per-flight results of :meth:`Emulator._run` and their types.
+_PER_FLIGHT: dict[str, type] = {
+    "alive": bool, "reason": int, "crash_time": float, "thrust_integral": float,
+    "state_error_integral": float, "input_rate_integral": float, "pos2": float,
+    "att2": float, "pos_max": float, "att_max": float, "pos_final": float,
+}
 
 
 class Emulator:
@@ -132,7 +140,8 @@ class Emulator:
 
     def fly(self, references: Sequence[ReferenceLike], gains: np.ndarray, n_samples: int = 1,
             seed: int = 0, record: bool = False,
-            mission_ids: Sequence[int] | None = None) -> FlightResult:
+            mission_ids: Sequence[int] | None = None,
+            stop_failed_gain_sets: bool = False) -> FlightResult:
         """Fly every mission with every disturbance sample and every gain set.
 
         Parameters
@@ -149,6 +158,11 @@ class Emulator:
             Keep the flown trajectories (memory ``M S G K 16`` floats).
         mission_ids : sequence of int, optional
             Stream key of each mission (see :meth:`DisturbanceSamples.draw`).
+        stop_failed_gain_sets : bool
+            Stop every flight of a gain set as soon as one of its flights crashes
+            (crash reason 6, "not flown: its gain set crashed", at that time); what
+            the tuning needs, where a gain set fails when any of its flights does.
+            The flights that do fly are the same as without it.
 
         Returns
         -------
@@ -179,9 +193,9 @@ class Emulator:
         K = np.ascontiguousarray(gains[gain_id].T)          # (6, n)
 
         plant = _Plant(self.airframe, ds, pair)
-        with np.errstate(all="ignore"):
+        with np.errstate(all="ignore"), blas_limit(self.settings.blas_threads):
             out = self._run(grid, ds, plant, mission, pair, steps, n_active, n_alive_k, K,
-                            record)
+                            record, gain_id, bool(stop_failed_gain_sets))
         # back to (M, S, G) in the caller's mission order
         order = np.lexsort((gain_id, sample, mission))
 
@@ -207,7 +221,7 @@ class Emulator:
                 xi_list.append(xi_all[sel, : km + 1].reshape(n_s, n_g, km + 1, 12))
                 u_list.append(u_all[sel, : km + 1].reshape(n_s, n_g, km + 1, 4))
                 va_list.append(va_all[sel, : km + 1].reshape(n_s, n_g, km + 1, 3))
-        return FlightResult(success=success, **res, n_flight_steps=int(steps.sum()),
+        return FlightResult(success=success, **res, n_flight_steps=int(out["n_integrated"]),
                             t=t_list, xi=xi_list, u=u_list, v_air=va_list)
 
     # ----------------------------------------------------------------------------------
@@ -290,9 +304,12 @@ class Emulator:
     # ----------------------------------------------------------------------------------
     def _run(self, grid: ReferenceGrid, ds: DisturbanceSamples, plant: _Plant,
              mission: np.ndarray, pair: np.ndarray, steps: np.ndarray, n_active: np.ndarray,
-             n_alive_k: np.ndarray, K: np.ndarray, record: bool) -> dict[str, np.ndarray]:
+             n_alive_k: np.ndarray, K: np.ndarray, record: bool, gain_id: np.ndarray,
+             stop_gain_sets: bool) -> dict[str, np.ndarray]:
         dt = grid.dt
         n = mission.size
+        n_total = n
+        mission_all = mission
         k_max = int(steps.max())
         bounds = self.bounds
         foh = self.settings.hold == "foh"
@@ -314,6 +331,8 @@ class Emulator:
         u_hi = self.settings.limits.upper[:, None]
         u_prev = np.clip(np.array(u0, dtype=float), u_lo, u_hi)
 
+        # per-flight arrays in the current order (flights that crashed or landed are
+        # dropped from them now and then, see _compact); perm maps them to the flights
         alive = np.ones(n, dtype=bool)
         reason = np.zeros(n, dtype=int)
         crash_t = np.full(n, np.nan)
@@ -327,6 +346,10 @@ class Emulator:
         pos_final = np.zeros(n)
         e2_prev = np.zeros(n)
         weights = np.stack([grid.interval_weight(k) for k in range(k_max + 1)])[:, mission]
+        perm = np.arange(n)
+        done = {key: np.zeros(n_total, dtype=dt_) for key, dt_ in _PER_FLIGHT.items()}
+        done["crash_time"][:] = np.nan
+        n_integrated = 0
         if record:
             rec_xi = np.full((k_max + 1, 12, n), np.nan)
             rec_u = np.full((k_max + 1, 4, n), np.nan)
@@ -376,6 +399,12 @@ class Emulator:
                 alive[idx] = False
                 reason[idx] = bad[idx]
                 crash_t[idx] = k * dt
+                if stop_gain_sets:
+                    # the gain set has failed: its other flights need not fly on
+                    stop = np.isin(gain_id[:na], gain_id[idx]) & alive[:na]
+                    alive[:na][stop] = False
+                    reason[:na][stop] = 6
+                    crash_t[:na][stop] = k * dt
             if np.any(~alive[:na]):
                 # failed flights become harmless ghosts riding on the reference
                 dead = np.nonzero(~alive[:na])[0]
@@ -399,6 +428,33 @@ class Emulator:
             nk = int(n_active[k])          # flights that still fly period k
             if nk == 0:
                 break
+            if not record and nk >= 64 and np.count_nonzero(~alive[:nk]) >= nk // 4:
+                # drop crashed flights (ghosts) and finished ones from the arrays
+                keep = np.nonzero(alive & (steps > k))[0]
+                arrays = dict(alive=alive, reason=reason, crash_time=crash_t,
+                              thrust_integral=thrust, state_error_integral=serr,
+                              input_rate_integral=urate, pos2=pos2, att2=att2, pos_max=pos_max,
+                              att_max=att_max, pos_final=pos_final)
+                for key, val in arrays.items():
+                    done[key][perm] = val
+                (alive, reason, crash_t, thrust, serr, urate, pos2, att2, pos_max, att_max,
+                 pos_final, e2_prev, mission, pair, steps, gain_id, perm) = (
+                    a[keep] for a in (alive, reason, crash_t, thrust, serr, urate, pos2, att2,
+                                      pos_max, att_max, pos_final, e2_prev, mission, pair,
+                                      steps, gain_id, perm))
+                x, u_prev, K = x[:, keep], u_prev[:, keep], K[:, keep]
+                R = R[:, :, keep]
+                weights = weights[:, keep]
+                cstate = {key: val[..., keep] for key, val in cstate.items()}
+                plant = plant.select(keep)
+                n = keep.size
+                n_active = np.array([(steps > j).sum() for j in range(k_max + 1)])
+                n_alive_k = np.array([(steps >= j).sum() for j in range(k_max + 1)])
+                nk = na = int(n_active[k])
+                if nk == 0:
+                    break
+                ref = grid.sample(k, mission[:na])
+            n_integrated += nk
 
             # ---- controller at t_k on the measured state ----
             xs = x[:, :nk]
@@ -433,16 +489,24 @@ class Emulator:
             x[:, :nk] = self.integrate_period(x[:, :nk], u0, du, g0, dg, wk, P)
             u_prev[:, :nk] = u_new
 
-        n_samp = steps + 1
+        arrays = dict(alive=alive, reason=reason, crash_time=crash_t, thrust_integral=thrust,
+                      state_error_integral=serr, input_rate_integral=urate, pos2=pos2,
+                      att2=att2, pos_max=pos_max, att_max=att_max, pos_final=pos_final)
+        for key, val in arrays.items():
+            done[key][perm] = val
+        n_samp = grid.n_steps[mission_all] + 1
         return {
-            "alive": alive, "crash_reason": reason, "crash_time": crash_t,
-            "thrust_integral": thrust, "state_error_integral": serr,
-            "input_rate_integral": urate,
-            "rms_position_error": np.sqrt(pos2 / n_samp),
-            "max_position_error": pos_max,
-            "rms_attitude_error": np.sqrt(att2 / n_samp),
-            "max_attitude_error": att_max,
-            "final_position_error": pos_final,
+            "alive": done["alive"], "crash_reason": done["reason"],
+            "crash_time": done["crash_time"],
+            "thrust_integral": done["thrust_integral"],
+            "state_error_integral": done["state_error_integral"],
+            "input_rate_integral": done["input_rate_integral"],
+            "rms_position_error": np.sqrt(done["pos2"] / n_samp),
+            "max_position_error": done["pos_max"],
+            "rms_attitude_error": np.sqrt(done["att2"] / n_samp),
+            "max_attitude_error": done["att_max"],
+            "final_position_error": done["pos_final"],
+            "n_integrated": n_integrated,
             **({"xi": np.moveaxis(rec_xi, 2, 0), "u": np.moveaxis(rec_u, 2, 0),
                 "v_air": np.moveaxis(rec_va, 2, 0)} if record else {}),
         }

@@ -139,6 +139,9 @@ class EmulatorComp(om.ExplicitComponent):
                                   "missions x samples x steps x 19 floats)")
         self.options.declare("w5", default=1.0, types=float,
                              desc="l_FCP input-rate weight (paper)")
+        self.options.declare("stop_failed_gain_sets", default=False, types=bool,
+                             desc="Stop a gain set's flights at its first crash (tuning: the "
+                                  "set has failed; its other flights report 'not flown')")
         self.options.declare("prop_wash", default=PropWash(), types=PropWash,
                              desc="Propeller disk and wake factor of the flown slipstream "
                                   "(flown where the model's kappa > 0)")
@@ -287,7 +290,8 @@ class EmulatorComp(om.ExplicitComponent):
                 ids = self.options["mission_ids"]
                 res = em.fly(refs, np.array(batch), self.options["n_samples"],
                              self.options["seed"], mission_ids=ids,
-                             record=self.options["record"])
+                             record=self.options["record"],
+                             stop_failed_gain_sets=self.options["stop_failed_gain_sets"])
             except BadInputError as exc:
                 raise om.AnalysisError(f"{self.pathname}: {exc}") from None
             self.n_fly_calls += 1

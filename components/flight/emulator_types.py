@@ -28,6 +28,7 @@ CRASH_REASONS: dict[int, str] = {
     3: "attitude departure",
     4: "body rate beyond bound",
     5: "position error beyond bound",
+    6: "not flown: its gain set crashed",
 }
 
 
@@ -298,12 +299,18 @@ class EmulatorSettings:
         ``"zoh"``: the command is applied at once and held (ideal, for studies).
     limits : ActuatorLimits
         Saturation of the commands (the vehicle's input limits).
+    blas_threads : int or None
+        BLAS threads while flying (:func:`~daimyo_mdao.threads.blas_limit`; None
+        leaves the process's setting). The kriging's products are small; a
+        multi-threaded OpenBLAS costs several times the CPU time per flight-step
+        (``benchmarks/emulator.py --hf`` prints both).
     """
 
     control_rate: float = 100.0
     substeps: int = 1
     hold: str = "foh"
     limits: ActuatorLimits = PAPER_LIMITS
+    blas_threads: int | None = 1
 
     def __post_init__(self):
         """Validate."""
@@ -313,6 +320,8 @@ class EmulatorSettings:
             raise BadInputError("EmulatorSettings.substeps must be a positive integer")
         if self.hold not in ("foh", "zoh"):
             raise BadInputError("EmulatorSettings.hold must be 'foh' or 'zoh'")
+        if self.blas_threads is not None and int(self.blas_threads) < 1:
+            raise BadInputError("EmulatorSettings.blas_threads must be None or >= 1")
 
     @property
     def dt(self) -> float:
@@ -418,7 +427,8 @@ class FlightResult:
         Per mission, the air-relative velocity in the body frame ``(S, G, K_m + 1, 3)``
         (wind and gusts included; only with ``record=True``).
     n_flight_steps : int
-        Control periods simulated (flights x steps), for speed figures.
+        Control periods integrated (flights x steps; a crashed flight until it is
+        dropped from the batch), for speed figures.
     """
 
     success: np.ndarray

@@ -177,7 +177,8 @@ class FlightEvaluationGroup(om.Group):
             n_samples=n, seed=s.seed, aero=s.aero,
             surrogate_shapes=self.options["surrogate_shapes"], disturbances=s.disturbances,
             settings=s.emulator, bounds=s.bounds, controller_settings=s.controller,
-            w4=float(s.w4), w5=float(s.w5), prop_wash=s.prop_wash), promotes_inputs=["*"])
+            w4=float(s.w4), w5=float(s.w5), prop_wash=s.prop_wash,
+            stop_failed_gain_sets=True), promotes_inputs=["*"])
         self.add_subsystem("up_fcp", MonteCarloUPComp(n_samples=n),
                            promotes_outputs=[("mean", "fcp_mean"), ("variance", "fcp_variance")])
         self.add_subsystem("up_thrust", MonteCarloUPComp(n_samples=n, units="N*s"),

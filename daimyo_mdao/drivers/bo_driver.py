@@ -89,7 +89,6 @@ from daimyo_mdao.drivers.proposals import (
     ProposalContext,
     ProposalStrategy,
     SurrogateProposal,
-    blas_limit,
     check_callable,
     check_maximizer,
 )
@@ -105,6 +104,7 @@ from daimyo_mdao.drivers.settings import BOSettings
 from daimyo_mdao.drivers.stop_rule import STOP_RULES, StopRule
 from daimyo_mdao.mpi import call_on_root
 from daimyo_mdao.pareto import hypervolume, hypervolume_history, non_dominated, run_reference_point
+from daimyo_mdao.threads import blas_limit
 
 __all__ = ["DaimyoBODriver", "EvaluatedSet"]
 

@@ -35,9 +35,8 @@ is given.
 from __future__ import annotations
 
 import abc
-import contextlib
 import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -58,7 +57,6 @@ __all__ = [
     "ProposalContext",
     "ProposalStrategy",
     "SurrogateProposal",
-    "blas_limit",
 ]
 
 #: How pending proposals enter the surrogates within a batch.
@@ -310,10 +308,15 @@ class SurrogateProposal(ProposalStrategy):
             if j + 1 < n:
                 obj_models, con_models, feas_u = self._believe(x, obj_models, con_models,
                                                                feas_u, context)
+        # the classifier's probability of success at each proposal, recorded for its
+        # calibration against the outcomes (1 while nothing has failed)
+        pts = np.array(points)
+        hyper["p_success"] = ([float(p) for p in classifier.predict(pts)]
+                              if classifier is not None else [1.0] * len(points))
         scale = _stop_scale(mode, y_ok[feas], ref)
         if scale is not None:
             hyper["stop_scale"] = scale  # recorded: a resumed run replays the stop rule
-        return Plan(np.array(points), np.array(values), mode, hyper, scale)
+        return Plan(pts, np.array(values), mode, hyper, scale)
 
     def _distinct(self, res: Any, taken: np.ndarray, rng: np.random.Generator,
                   dim: int) -> np.ndarray:
@@ -342,18 +345,6 @@ class SurrogateProposal(ProposalStrategy):
                                and np.all(g_arr <= context.con_upper)):
             feas_u = np.vstack([feas_u, xb])
         return new_obj, new_con, feas_u
-
-
-@contextlib.contextmanager
-def blas_limit(threads: int | None) -> Iterator[None]:
-    """Limit BLAS threads within the block (no-op for None)."""
-    if threads is None:
-        yield
-        return
-    from threadpoolctl import threadpool_limits
-
-    with threadpool_limits(limits=threads, user_api="blas"):
-        yield
 
 
 def _hyper(items: list, k: int) -> GPHyperparameters | None:

@@ -428,3 +428,66 @@ def test_rk4_agrees_with_an_adaptive_reference_integrator():
     assert out["rk4"].thrust_integral[0, 0, 0] == pytest.approx(
         out["scipy"].thrust_integral[0, 0, 0], rel=1e-5)
     np.testing.assert_allclose(out["rk4"].xi[0][..., :3], out["scipy"].xi[0][..., :3], atol=1e-4)
+
+
+#: A 3 m position bound: of the gain sets below, some fly and some crash on the weave
+TIGHT = CrashBounds(max_position_error=3.0)
+
+
+def _mixed_gain_sets(n=12, seed=3):
+    """Gain sets across the paper's box (log-uniform): some fly, some crash."""
+    rng = np.random.default_rng(seed)
+    lo, hi = np.log([100, 1, 10, 0.005, 0.05, 0.001]), np.log([3000, 50, 3000, 0.8, 4, 0.8])
+    gains = np.exp(rng.uniform(lo, hi, size=(n, 6)))
+    gains[0] = STIFF_GAINS
+    return gains
+
+
+def test_dropping_crashed_flights_from_the_batch_changes_no_result():
+    # record=True keeps every flight in the arrays to the end (no compaction): the
+    # flights that fly, the crash times and reasons must be the same to the bit
+    refs = [climbing_weave(C, T=1.5), accelerating_turn(C, T=2.3)]
+    gains = _mixed_gain_sets()
+    em = lf_emulator(Disturbances(), bounds=TIGHT)
+    kept = em.fly(refs, gains, n_samples=4, seed=5, record=True)
+    dropped = em.fly(refs, gains, n_samples=4, seed=5)
+    assert 0.3 < kept.success.mean() < 0.9          # crashes enough to compact, flights left
+    assert dropped.n_flight_steps < kept.n_flight_steps == 4 * 12 * (150 + 230)
+    for key in ("success", "crash_reason", "crash_time", "thrust_integral",
+                "state_error_integral", "input_rate_integral", "rms_position_error",
+                "max_attitude_error", "final_position_error"):
+        np.testing.assert_array_equal(getattr(kept, key), getattr(dropped, key), err_msg=key)
+
+
+def test_stop_failed_gain_sets_at_their_first_crash():
+    refs = [climbing_weave(C, T=1.5), accelerating_turn(C, T=2.3)]
+    gains = _mixed_gain_sets()
+    em = lf_emulator(Disturbances(), bounds=TIGHT)
+    full = em.fly(refs, gains, n_samples=4, seed=5)
+    stop = em.fly(refs, gains, n_samples=4, seed=5, stop_failed_gain_sets=True)
+    ok = full.success.all(axis=(0, 1))
+    assert 0 < ok.sum() < ok.size
+    # the same gain sets fly, with the same flights
+    np.testing.assert_array_equal(stop.success.all(axis=(0, 1)), ok)
+    np.testing.assert_array_equal(stop.thrust_integral[:, :, ok], full.thrust_integral[:, :, ok])
+    assert stop.n_flight_steps < full.n_flight_steps
+    for g in np.flatnonzero(~ok):
+        first = np.nanmin(full.crash_time[:, :, g])
+        reasons, times = stop.crash_reason[:, :, g], stop.crash_time[:, :, g]
+        # the crashes of the first crash time are the same; every flight still in the
+        # air then is stopped there (reason 6); flights that had landed keep their result
+        crashed = (full.crash_time[:, :, g] == first)
+        np.testing.assert_array_equal(reasons[crashed], full.crash_reason[:, :, g][crashed])
+        assert np.all(times[~stop.success[:, :, g]] == first)
+        assert np.all(np.isin(reasons[~crashed & ~stop.success[:, :, g]], [6]))
+    assert "not flown: its gain set crashed" in stop.crash_summary()
+
+
+def test_blas_threads_setting_changes_no_result():
+    refs = [climbing_weave(C, T=1.0)]
+    a = lf_emulator(Disturbances()).fly(refs, STIFF_GAINS, n_samples=3, seed=2)
+    b = lf_emulator(Disturbances(), settings=EmulatorSettings(blas_threads=None)).fly(
+        refs, STIFF_GAINS, n_samples=3, seed=2)
+    np.testing.assert_array_equal(a.thrust_integral, b.thrust_integral)
+    with pytest.raises(BadInputError, match="blas_threads"):
+        EmulatorSettings(blas_threads=0)
