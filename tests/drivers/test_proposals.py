@@ -121,3 +121,46 @@ def test_surrogate_proposal_checks_its_arguments():
         SurrogateProposal(optimizer=object())
     with pytest.raises(TypeError, match="BOSettings"):
         SurrogateProposal(settings={"hei": "mc"})
+
+
+class FailLeft(om.ExplicitComponent):
+    """f = (x - 0.7)^2 + (y - 0.5)^2, failing (AnalysisError) for x < 0.4."""
+
+    def setup(self):
+        self.add_input("x", 0.5)
+        self.add_input("y", 0.5)
+        self.add_output("f", 0.0)
+
+    def compute(self, inputs, outputs):
+        if inputs["x"][0] < 0.4:
+            raise om.AnalysisError("left half fails")
+        outputs["f"] = (inputs["x"][0] - 0.7) ** 2 + (inputs["y"][0] - 0.5) ** 2
+
+
+def test_the_classifiers_probability_of_success_is_recorded_with_each_proposal(tmp_path):
+    from daimyo_mdao.drivers.records import Record
+    from daimyo_mdao.surrogates.classifier import FailureClassifier
+
+    prob = om.Problem()
+    prob.model.add_subsystem("c", FailLeft(), promotes=["*"])
+    prob.model.add_design_var("x", lower=0.0, upper=1.0)
+    prob.model.add_design_var("y", lower=0.0, upper=1.0)
+    prob.model.add_objective("f")
+    path = tmp_path / "cases.sql"
+    prob.driver = DaimyoBODriver(seed=1, stop_fraction=0.0, n_initial=8, max_iterations=4)
+    prob.driver.add_recorder(om.SqliteRecorder(str(path)))
+    prob.setup()
+    prob.run_driver()
+    prob.cleanup()
+    reader = om.CaseReader(str(path))
+    cases = [reader.get_case(c) for c in reader.list_cases("driver", out_stream=None)]
+    recs = [Record.from_msg(c.msg, c.success) for c in cases]
+    assert 0 < sum(not r.success for r in recs[:8]) < 8
+    for k in range(8, len(recs)):
+        p = recs[k].hyper["p_success"][recs[k].index]
+        # the classifier the driver fitted on the records before the proposal
+        before = recs[:k]
+        clf = FailureClassifier().fit(np.array([r.u for r in before]),
+                                      np.array([r.success for r in before]))
+        assert p == pytest.approx(float(clf.predict(recs[k].u[None])[0]), abs=1e-9)
+        assert 0.0 <= p <= 1.0

@@ -1,0 +1,197 @@
+"""Report of a recorded run: the numbers ``results/paper/README.md`` quotes, from the run itself.
+
+Reads a run folder (``run.json``, ``cases.sql``, ``summary.json``) and, optionally,
+the progress log the run wrote to stderr, and prints Markdown:
+
+* evaluations, failures of the initial design and of the proposals after it, the
+  stop reason and the wall time;
+* the hypervolume history (every ``--every`` evaluations);
+* the Pareto designs beside the run's baseline and the paper's baseline and design 1
+  (``daimyo_mdao/data/paper_tables.json``): the 12 variables, span, area, aspect
+  ratio, mass, the six tuned gains, mean and variance of the thrust integral;
+* the calibration of the failure classifier on the run's own proposals: the
+  probability of success it predicted when each design was proposed (recorded by the
+  driver in the case's ``hyper.p_success``) against the outcome, by bins, and the
+  Brier score;
+* with ``--log``: the mean time of a successful and of a failed design evaluation
+  (the driver's ``ok in X s`` / ``FAILED (...) in X s`` progress lines) and the
+  last elapsed time it printed.
+
+    python benchmarks/run_report.py /work/runs/paper --log /work/runs/paper.log
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+_LINE = re.compile(r"it (\d+) #(\d+): (ok|FAILED).* in ([\d.]+) s on rank")
+_ELAPSED = re.compile(r"elapsed (\d+):(\d\d):(\d\d)")
+
+
+def proposals(folder: Path) -> list[dict[str, Any]]:
+    """Driver records of a run: iteration, index, success and the recorded p_success."""
+    import openmdao.api as om
+
+    from daimyo_mdao.drivers.records import MSG_KEY
+
+    reader = om.CaseReader(str(folder / "cases.sql"))
+    rows = []
+    for cid in reader.list_cases("driver", recurse=False, out_stream=None):
+        case = reader.get_case(cid)
+        try:
+            info = json.loads(case.msg)[MSG_KEY]
+        except (TypeError, ValueError, KeyError):
+            continue
+        p = (info.get("hyper") or {}).get("p_success")
+        idx = int(info["index"])
+        rows.append({"iteration": int(info["iteration"]), "index": idx,
+                     "success": bool(case.success), "mode": info["mode"],
+                     "p_success": None if p is None or idx >= len(p) else float(p[idx])})
+    return rows
+
+
+def calibration(rows: list[dict[str, Any]],
+                edges: tuple[float, ...] = (0.0, 0.5, 0.7, 0.9, 1.0001)) -> dict[str, Any]:
+    """Predicted probability of success against the observed rate, and the Brier score."""
+    pairs = [(r["p_success"], r["success"]) for r in rows
+             if r["iteration"] > 0 and r["p_success"] is not None]
+    if not pairs:
+        return {"n": 0}
+    p = np.array([a for a, _ in pairs])
+    y = np.array([b for _, b in pairs], dtype=float)
+    bins = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        sel = (p >= lo) & (p < hi)
+        if sel.any():
+            bins.append({"range": [lo, min(hi, 1.0)], "n": int(sel.sum()),
+                         "predicted": float(p[sel].mean()), "observed": float(y[sel].mean())})
+    return {"n": int(p.size), "brier": float(np.mean((p - y) ** 2)),
+            "brier_constant": float(np.mean((y.mean() - y) ** 2)), "bins": bins}
+
+
+def log_times(log: Path) -> dict[str, Any]:
+    """Mean evaluation time of successful and failed designs, and the last elapsed time."""
+    ok, failed, elapsed = [], [], None
+    for line in log.read_text(encoding="utf-8", errors="replace").splitlines():
+        m = _LINE.search(line)
+        if m and "[DaimyoBO]" in line and line.startswith("[DaimyoBO]"):
+            (ok if m.group(3) == "ok" else failed).append(float(m.group(4)))
+        e = _ELAPSED.search(line)
+        if e and line.startswith("[DaimyoBO]"):
+            elapsed = 3600 * int(e.group(1)) + 60 * int(e.group(2)) + int(e.group(3))
+    out: dict[str, Any] = {"n_ok": len(ok), "n_failed": len(failed), "elapsed_s": elapsed}
+    if ok:
+        out["mean_ok_s"] = float(np.mean(ok))
+    if failed:
+        out["mean_failed_s"] = float(np.mean(failed))
+    if ok and failed:
+        out["failed_over_ok"] = out["mean_failed_s"] / out["mean_ok_s"]
+    return out
+
+
+def _geometry(design: dict[str, float]) -> dict[str, float]:
+    from daimyo_mdao.components.geometry.mass import geometry_and_mass
+
+    geo = geometry_and_mass(design)
+    return {k: float(np.ravel(geo[k])[0]) for k in ("b", "S", "AR", "m")}
+
+
+def design_table(summary: dict[str, Any]) -> str:
+    """Markdown table of the Pareto designs, the run's baseline and the paper's designs."""
+    from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, GAIN_NAMES
+    from daimyo_mdao.resources import paper_tables
+
+    paper = paper_tables()["variables"]
+    cols = [*DESIGN_VARIABLE_NAMES, "b", "S", "AR", "m", *GAIN_NAMES, "mean", "variance"]
+    rows = []
+    for name in ("baseline", "design1"):
+        d = dict(paper[name])
+        if d.get("AR") is None and d.get("b") and d.get("S"):
+            d["AR"] = d["b"] ** 2 / d["S"]          # the table prints span and area only
+        rows.append([f"paper {name}", *[d.get(c) for c in cols[:-2]], None, None])
+    base = summary.get("baseline") or {}
+    if base.get("variables"):
+        g = _geometry(base["variables"])
+        rows.append(["this run: baseline", *[base["variables"][c] for c in DESIGN_VARIABLE_NAMES],
+                     g["b"], g["S"], g["AR"], g["m"],
+                     *[(base.get("gains") or {}).get(c) for c in GAIN_NAMES],
+                     base.get("mean"), base.get("variance")])
+    for p in summary.get("pareto", []):
+        g = _geometry(p["variables"])
+        rows.append([f"this run: {p['label']}", *[p["variables"][c] for c in DESIGN_VARIABLE_NAMES],
+                     g["b"], g["S"], g["AR"], g["m"],
+                     *[(p.get("gains") or {}).get(c) for c in GAIN_NAMES],
+                     p.get("mean"), p.get("variance")])
+
+    def fmt(v: Any) -> str:
+        if v is None or (isinstance(v, float) and not np.isfinite(v)):
+            return "-"
+        return f"{v:.4g}" if isinstance(v, (int, float)) else str(v)
+
+    # transposed: one column per design keeps the 26 quantities readable
+    out = ["| quantity | " + " | ".join(r[0] for r in rows) + " |",
+           "|---|" + "---|" * len(rows)]
+    for k, c in enumerate(cols):
+        out.append(f"| {c} | " + " | ".join(fmt(r[k + 1]) for r in rows) + " |")
+    return "\n".join(out)
+
+
+def report(folder: Path, log: Path | None, every: int) -> str:
+    """Return the Markdown report of a run folder."""
+    summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    rows = proposals(folder)
+    n_init = sum(1 for r in rows if r["iteration"] == 0)
+    after = [r for r in rows if r["iteration"] > 0]
+    lines = [f"- evaluations: {summary['n_evaluations']} ({summary['n_failed']} failed); "
+             f"stop: {summary.get('stop_reason')}; wall time {summary.get('wall_time_s', 0):.0f} s",
+             f"- initial design: {n_init} designs, "
+             f"{sum(1 for r in rows if r['iteration'] == 0 and not r['success'])} failed",
+             f"- proposals after it: {len(after)}, {sum(1 for r in after if not r['success'])} "
+             f"failed ({100 * np.mean([not r['success'] for r in after]) if after else 0:.0f} %)"]
+    if log is not None and log.exists():
+        t = log_times(log)
+        lines.append(f"- mean evaluation time: successful {t.get('mean_ok_s', float('nan')):.1f} s "
+                     f"({t['n_ok']}), failed {t.get('mean_failed_s', float('nan')):.1f} s "
+                     f"({t['n_failed']}); failed / successful = "
+                     f"{t.get('failed_over_ok', float('nan')):.2f}; last elapsed "
+                     f"{t['elapsed_s']} s")
+    cal = calibration(rows)
+    lines += ["", "Classifier calibration (proposals after the initial design):", ""]
+    if cal["n"]:
+        lines += [f"Brier score {cal['brier']:.3f} over {cal['n']} proposals (a constant "
+                  f"prediction at the observed rate: {cal['brier_constant']:.3f})", "",
+                  "| predicted p(success) | proposals | mean predicted | observed |",
+                  "|---|---|---|---|"]
+        lines += [f"| {b['range'][0]:.1f}-{b['range'][1]:.1f} | {b['n']} | {b['predicted']:.2f} "
+                  f"| {b['observed']:.2f} |" for b in cal["bins"]]
+    else:
+        lines.append("no proposal with a recorded probability of success")
+    hv = summary.get("hypervolume_history") or []
+    lines += ["", "Hypervolume (reference point "
+              f"{summary.get('hypervolume_reference_point')}):", "",
+              "| evaluations | hypervolume |", "|---|---|"]
+    marks = sorted(set(list(range(every, len(hv) + 1, every)) + ([len(hv)] if hv else [])))
+    lines += [f"| {k} | {hv[k - 1]:.4g} |" for k in marks]
+    lines += ["", design_table(summary)]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("folder", type=Path, help="run folder")
+    p.add_argument("--log", type=Path, default=None, help="the run's progress log (stderr)")
+    p.add_argument("--every", type=int, default=25, help="hypervolume rows every N evaluations")
+    args = p.parse_args(argv)
+    print(report(args.folder, args.log, args.every))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

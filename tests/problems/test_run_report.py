@@ -1,0 +1,45 @@
+"""``benchmarks/run_report.py``: the numbers a recorded run's README quotes."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+import run_report  # noqa: E402
+
+
+def test_calibration_bins_and_brier_score():
+    rows = [{"iteration": 1, "p_success": p, "success": y}
+            for p, y in ((0.2, False), (0.6, True), (0.8, False), (0.95, True))]
+    rows.append({"iteration": 0, "p_success": None, "success": False})   # initial design
+    cal = run_report.calibration(rows)
+    assert cal["n"] == 4
+    assert cal["brier"] == pytest.approx((0.2**2 + 0.4**2 + 0.8**2 + 0.05**2) / 4)
+    assert cal["brier_constant"] == pytest.approx(0.25)
+    assert [(b["n"], b["observed"]) for b in cal["bins"]] == [(1, 0.0), (1, 1.0), (1, 0.0),
+                                                              (1, 1.0)]
+
+
+def test_progress_log_times(tmp_path):
+    log = tmp_path / "run.log"
+    log.write_text(
+        "[DaimyoBO] it 0 #0: ok in 50.0 s on rank 0 | 1/9 designs, elapsed 0:00:50\n"
+        "[DaimyoBO] it 0 #1: FAILED (AnalysisError: no gain set flew) in 10.0 s on rank 1 | x\n"
+        "[DaimyoBO] it 1 #0: ok in 70.0 s on rank 0 | 3/9 designs, elapsed 0:02:10\n",
+        encoding="utf-8")
+    t = run_report.log_times(log)
+    assert (t["n_ok"], t["n_failed"], t["elapsed_s"]) == (2, 1, 130)
+    assert t["failed_over_ok"] == pytest.approx(10.0 / 60.0)
+
+
+def test_report_of_a_recorded_run(tiny_run):
+    text = run_report.report(tiny_run, None, every=2)
+    assert "| quantity | paper baseline | paper design1 | this run: baseline | this run: D1" in text
+    # the paper's design 1: span 1.1618 m and area 0.3294 m^2, so aspect ratio 4.098
+    row = next(line for line in text.splitlines() if line.startswith("| AR |"))
+    assert float(row.split("|")[3]) == pytest.approx(1.1618**2 / 0.3294, rel=1e-3)
+    assert "initial design: 3 designs" in text
+    hv = [line for line in text.splitlines() if line.startswith("| 2 |")]
+    assert hv and np.isfinite(float(hv[0].split("|")[2]))
