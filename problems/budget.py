@@ -57,7 +57,8 @@ class Budget:
     tuning_initial : int
         Sobol DoE size of the inner gain-tuning BO.
     tuning_iterations : int
-        Iterations of the inner gain-tuning BO after its DoE.
+        Gain candidates the inner gain-tuning BO proposes after its DoE (in batches of
+        ``TuningSettings.batch_size``, flown together).
     tuning_samples : int
         Monte Carlo samples per gain candidate during tuning (common random
         numbers: the first ``tuning_samples`` of the UP's ``n_samples``). The

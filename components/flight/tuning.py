@@ -104,11 +104,16 @@ class TuningSettings:
     n_initial : int or None
         Initial Sobol design of the BO (None: the paper's ``11 d - 5 = 61``).
     max_iterations : int
-        BO iterations after it.
+        Gain candidates proposed after it (in batches of ``batch_size``).
     stop_fraction : float
         BO stopping threshold on the acquisition (paper: 0.1 %).
     bo_seed : int
         Seed of the BO.
+    batch_size : int
+        Candidates proposed per BO iteration after the initial design (kriging
+        believer) and flown together: one batch of 4 costs about what 1.5 single
+        candidates cost, because the emulator's time per step is mostly fixed cost
+        at 64 flights.
     gain_lower, gain_upper : tuple of float
         Search box (default: the paper's bounds).
     initial_gains : tuple of tuple of float
@@ -131,6 +136,7 @@ class TuningSettings:
     max_iterations: int = 30
     stop_fraction: float = 1e-3
     bo_seed: int = 0
+    batch_size: int = 4
     gain_lower: tuple[float, ...] = tuple(GAIN_LOWER)
     gain_upper: tuple[float, ...] = tuple(GAIN_UPPER)
     initial_gains: tuple[tuple[float, ...], ...] = field(
@@ -143,6 +149,8 @@ class TuningSettings:
             raise BadInputError("TuningSettings.n_samples must be >= 1")
         if self.aero not in ("hf", "lf"):
             raise BadInputError("TuningSettings.aero must be 'hf' or 'lf'")
+        if int(self.batch_size) != self.batch_size or self.batch_size < 1:
+            raise BadInputError("TuningSettings.batch_size must be a positive integer")
         lo, hi = np.asarray(self.gain_lower), np.asarray(self.gain_upper)
         if lo.shape != (6,) or hi.shape != (6,) or np.any(lo > hi):
             raise BadInputError("gain bounds must be six values with lower <= upper")
@@ -254,7 +262,11 @@ def default_driver(settings: TuningSettings) -> om.Driver:
             if np.all(np.asarray(g) >= lo) and np.all(np.asarray(g) <= hi)]
     # the paper's stop rule inside the tuning (its budget is small and fixed; the outer
     # loop's front rule is for a front, not for one objective of 36 candidates)
-    return DaimyoBODriver(n_initial=settings.n_initial, max_iterations=settings.max_iterations,
+    q = int(settings.batch_size)
+    n0 = 11 * 6 - 5 if settings.n_initial is None else int(settings.n_initial)
+    return DaimyoBODriver(n_initial=settings.n_initial,
+                          max_iterations=-(-int(settings.max_iterations) // q), q=q,
+                          max_evaluations=n0 + int(settings.max_iterations),
                           stop_fraction=settings.stop_fraction, seed=settings.bo_seed,
                           stop_rule="first", stop_patience=1,
                           initial_points=[list(g) for g in warm] or None)

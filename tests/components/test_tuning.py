@@ -23,6 +23,7 @@ from daimyo_mdao.components.flight.tuning import (
     tuning_subproblem,
 )
 from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
+from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.uncertainty import monte_carlo_moments
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -187,3 +188,24 @@ def test_tuning_driver_prefetches_its_initial_design():
     assert n_eval == 4 + 1
     assert flights.n_gain_sets_flown == n_eval
     assert flights.n_fly_calls == 2
+
+
+def test_tuning_proposes_and_flies_its_candidates_in_batches():
+    refs = _refs(T=1.0)
+    s = TuningSettings(aero="lf", n_samples=1, n_initial=4, max_iterations=6, batch_size=4)
+    comp = tuning_subproblem(refs[0].t.size, s, tuple(r.mission for r in refs))
+    outer = om.Problem(reports=False)
+    outer.model.add_subsystem("tuning", comp, promotes=["*"])
+    outer.setup()
+    set_flight_inputs(outer, refs, C, AIR)
+    outer.run_model()
+    flights = comp.inner_problem.model.fcp.flights
+    ev = comp.inner_problem.driver.evaluated
+    # max_iterations counts candidates: 4 initial + 6 proposed, as batches of 4 and 2,
+    # each batch flown in one call
+    assert len(ev) == 4 + 6
+    assert list(np.bincount(ev.iteration)) == [4, 4, 2]
+    assert flights.n_gain_sets_flown == len(ev)
+    assert flights.n_fly_calls == 3
+    with pytest.raises(BadInputError, match="batch_size"):
+        TuningSettings(batch_size=0)
