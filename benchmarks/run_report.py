@@ -31,6 +31,8 @@ from typing import Any
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
 _LINE = re.compile(r"it (\d+) #(\d+): (ok|FAILED).* in ([\d.]+) s on rank")
 _ELAPSED = re.compile(r"elapsed (\d+):(\d\d):(\d\d)")
 
@@ -53,8 +55,23 @@ def proposals(folder: Path) -> list[dict[str, Any]]:
         idx = int(info["index"])
         rows.append({"iteration": int(info["iteration"]), "index": idx,
                      "success": bool(case.success), "mode": info["mode"],
+                     "error": str(info.get("error", "")),
                      "p_success": None if p is None or idx >= len(p) else float(p[idx])})
     return rows
+
+
+def stages(rows: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
+    """Failed evaluations by stage (aero, trajectory, tuning, flight, ...), DoE and after."""
+    from failures import _stage
+
+    out: dict[str, dict[str, int]] = {"initial design": {}, "proposals": {}}
+    for r in rows:
+        if r["success"]:
+            continue
+        part = out["initial design" if r["iteration"] == 0 else "proposals"]
+        key = _stage(r["error"].split(": ", 1)[-1]) if r["error"] else "other"
+        part[key] = part.get(key, 0) + 1
+    return out
 
 
 def calibration(rows: list[dict[str, Any]],
@@ -155,6 +172,10 @@ def report(folder: Path, log: Path | None, every: int) -> str:
              f"{sum(1 for r in rows if r['iteration'] == 0 and not r['success'])} failed",
              f"- proposals after it: {len(after)}, {sum(1 for r in after if not r['success'])} "
              f"failed ({100 * np.mean([not r['success'] for r in after]) if after else 0:.0f} %)"]
+    for part, counts in stages(rows).items():
+        if counts:
+            lines.append(f"- failed {part} by stage: " + ", ".join(
+                f"{k} {v}" for k, v in sorted(counts.items(), key=lambda kv: -kv[1])))
     if log is not None and log.exists():
         t = log_times(log)
         lines.append(f"- mean evaluation time: successful {t.get('mean_ok_s', float('nan')):.1f} s "
