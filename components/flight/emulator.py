@@ -62,7 +62,12 @@ Vectorisation: all flights (missions x samples x gain candidates) advance
 together; arrays are laid out component-first ``(k, n_flights)`` so each
 component is a contiguous row, and no Python loop runs per flight. Flights are
 ordered by mission length so that the flights still airborne at any step are a
-prefix of the arrays (finished missions cost nothing).
+prefix of the arrays (finished missions cost nothing). Crashed flights ride on as
+ghosts only until a quarter of the airborne flights are ghosts (and at least 64 fly):
+then the crashed and the landed flights leave the arrays (order kept, so the prefix
+rule holds), which changes no result (``record=True`` keeps every flight to the end).
+With ``stop_failed_gain_sets`` a gain set's first crash also ends its other flights
+(the control tuning, where the set has failed).
 """
 
 from __future__ import annotations
