@@ -104,10 +104,10 @@ def measure(label, aero, airframe, coeffs, refs, n_samples, n_gains, n_baseline,
 def _hf_design(name):
     """AVL aero, geometry, AVL-based LF coefficients and references of a design."""
     from daimyo_mdao.components.aero.analysis import aero_analysis
-    from daimyo_mdao.components.design import preset_design
+    from daimyo_mdao.components.design import preset_design, sobol_designs
     from daimyo_mdao.components.geometry.mass import geometry_and_mass
 
-    design = preset_design(name) if name == "baseline" else _sobol_design(0)
+    design = preset_design(name) if name == "baseline" else sobol_designs(1)[0]
     aero = aero_analysis(design)
     geo = geometry_and_mass(design)
     coeffs = LFCoefficients.from_mapping(
@@ -115,24 +115,6 @@ def _hf_design(name):
          **aero.lf_coefficients_mapping()})
     refs = [solve_mission(m, coeffs) for m in MISSIONS]
     return aero, geo, coeffs, refs
-
-
-def _sobol_design(k):
-    """Design ``k`` of the outer BO's scrambled Sobol DoE (seed 0), as the paper run draws it."""
-    import warnings
-
-    from scipy.stats import qmc
-
-    from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES
-
-    sampler = qmc.Sobol(len(DESIGN_VARIABLE_NAMES), scramble=True,
-                        rng=np.random.default_rng([0, 0]))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        u = sampler.random(k + 1)[k]
-    lo = np.array([DESIGN_VARIABLES[n].lower for n in DESIGN_VARIABLE_NAMES])
-    hi = np.array([DESIGN_VARIABLES[n].upper for n in DESIGN_VARIABLE_NAMES])
-    return dict(zip(DESIGN_VARIABLE_NAMES, (lo + u * (hi - lo)).tolist()))
 
 
 def hf_comparison(n_samples, n_gain_sets):

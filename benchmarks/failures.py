@@ -38,27 +38,13 @@ STAGES = ("aero", "trajectory", "tuning", "flight", "up")
 
 
 def _designs(args: argparse.Namespace) -> list[tuple[str, dict[str, float]]]:
-    from scipy.stats import qmc
-
-    from daimyo_mdao.components.design import (
-        DESIGN_VARIABLE_NAMES,
-        DESIGN_VARIABLES,
-        preset_design,
-    )
+    from daimyo_mdao.components.design import preset_design, sobol_designs
 
     if args.set == "presets":
         return [(n, preset_design(n)) for n in ("baseline", "design1")]
     if args.set == "doe":
         # the outer DaimyoBODriver's scrambled Sobol sequence for this seed
-        sampler = qmc.Sobol(len(DESIGN_VARIABLE_NAMES), scramble=True,
-                            rng=np.random.default_rng([args.seed, 0]))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            u = sampler.random(args.count)
-        lo = np.array([DESIGN_VARIABLES[n].lower for n in DESIGN_VARIABLE_NAMES])
-        hi = np.array([DESIGN_VARIABLES[n].upper for n in DESIGN_VARIABLE_NAMES])
-        return [(f"sobol{k}", dict(zip(DESIGN_VARIABLE_NAMES, (lo + r * (hi - lo)).tolist())))
-                for k, r in enumerate(u)]
+        return [(f"sobol{k}", d) for k, d in enumerate(sobol_designs(args.count, args.seed))]
     from daimyo_mdao.problems.run import read_cases
 
     rows = read_cases(Path(args.from_run) / "cases.sql")

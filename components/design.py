@@ -114,6 +114,39 @@ TUNED_GAINS: dict[str, float] = dict(zip(GAIN_NAMES, (1294.0, 12.5, 2000.0, 0.51
 GAIN_PRESETS: tuple[str, ...] = ("tuned", "paper", *PRESETS)
 
 
+def sobol_designs(count: int, seed: int = 0) -> list[dict[str, float]]:
+    """Return the first ``count`` designs of the outer BO's initial design (its Sobol DoE).
+
+    The points ``DaimyoBODriver`` evaluates first for this ``seed`` over the paper's
+    bounds (its ``_sobol``): what the benchmarks and tests call "Sobol design k".
+
+    Parameters
+    ----------
+    count : int
+        Designs wanted.
+    seed : int
+        The run's seed.
+
+    Returns
+    -------
+    list of dict
+        The 12 design variables of each.
+    """
+    import warnings
+
+    import numpy as np
+    from scipy.stats import qmc
+
+    sampler = qmc.Sobol(len(DESIGN_VARIABLE_NAMES), scramble=True,
+                        rng=np.random.default_rng([seed, 0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        u = sampler.random(count)
+    lo = np.array([DESIGN_VARIABLES[n].lower for n in DESIGN_VARIABLE_NAMES])
+    hi = np.array([DESIGN_VARIABLES[n].upper for n in DESIGN_VARIABLE_NAMES])
+    return [dict(zip(DESIGN_VARIABLE_NAMES, (lo + r * (hi - lo)).tolist())) for r in u]
+
+
 def preset_gains(name: str) -> dict[str, float]:
     """Return the paper's printed gains of a preset (``baseline`` or ``design1``)."""
     if name not in PRESETS:

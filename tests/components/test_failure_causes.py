@@ -8,18 +8,16 @@ import json
 import math
 import subprocess
 import sys
-import warnings
 from pathlib import Path
 
 import numpy as np
 import openmdao.api as om
 import pytest
-from scipy.stats import qmc
 
 from daimyo_mdao.components.aero.analysis import aero_analysis
 from daimyo_mdao.components.aero.options import AeroOptions
 from daimyo_mdao.components.constants import DELTA_MAX
-from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES
+from daimyo_mdao.components.design import sobol_designs
 from daimyo_mdao.components.flight.disturbances import Disturbances
 from daimyo_mdao.components.flight.emulator import Emulator
 from daimyo_mdao.components.flight.emulator_types import CRASH_REASONS, Airframe
@@ -35,14 +33,7 @@ FAST = AeroOptions(n_doe=20, cl_grid=(0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.
 
 def sobol_design(k: int) -> dict[str, float]:
     """Design ``k`` of the outer BO's scrambled Sobol DoE, seed 0 (DaimyoBODriver._sobol)."""
-    sampler = qmc.Sobol(len(DESIGN_VARIABLE_NAMES), scramble=True,
-                        rng=np.random.default_rng([0, 0]))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        u = sampler.random(k + 1)[k]
-    lo = np.array([DESIGN_VARIABLES[n].lower for n in DESIGN_VARIABLE_NAMES])
-    hi = np.array([DESIGN_VARIABLES[n].upper for n in DESIGN_VARIABLE_NAMES])
-    return dict(zip(DESIGN_VARIABLE_NAMES, (lo + u * (hi - lo)).tolist()))
+    return sobol_designs(k + 1)[k]
 
 
 def test_a_wing_that_cannot_trim_within_the_elevon_range_fails_in_the_aero_block():

@@ -43,3 +43,12 @@ def test_report_of_a_recorded_run(tiny_run):
     assert "initial design: 3 designs" in text
     hv = [line for line in text.splitlines() if line.startswith("| 2 |")]
     assert hv and np.isfinite(float(hv[0].split("|")[2]))
+
+
+def test_sobol_designs_are_the_runs_initial_design(tiny_run):
+    from daimyo_mdao.components.design import sobol_designs
+    from daimyo_mdao.problems.run import read_cases
+
+    rows = read_cases(tiny_run / "cases.sql")
+    for row, design in zip(rows[:3], sobol_designs(3)):
+        assert row["design"] == pytest.approx(design, rel=1e-12)
