@@ -7,9 +7,12 @@ A budget fixes every knob that trades run time for fidelity. Three are named
     Smoke tests: 3 Sobol designs and one BO iteration, 2 Monte Carlo samples (a few
     minutes on 2 cores; not a meaningful front).
 ``quick``
-    The default of ``make run``: about ten minutes on a 2-core machine, and still
-    shows a real Pareto front (small DoE, few Monte Carlo samples, a small tuning
-    budget).
+    The default of ``make run``: about four minutes on a 2-core machine, and still
+    shows a real Pareto front (10 Sobol designs and 20 BO iterations, the paper's 16
+    Monte Carlo samples, a small tuning budget). Fewer samples (4 or 8) made the
+    variance objective so noisy that one design could dominate all others: seeds 0-2
+    gave 2, 1 and 2 Pareto designs dominating the baseline with 8 samples, 2, 2 and 2
+    with 16 (README, "The quick budget, measured").
 ``paper``
     The paper's settings: Sobol DoE of 11 d - 5 = 127 designs, up to 200 BO
     iterations, stop at 0.1 % of the first iteration's improvement, the
@@ -120,8 +123,8 @@ class Budget:
     @classmethod
     def quick(cls) -> "Budget":
         """Return the ``quick`` budget (the default of ``make run``)."""
-        return cls(name="quick", n_initial=10, max_iterations=10, n_samples=4,
-                   tuning_initial=6, tuning_iterations=6, tuning_samples=4, aero_doe=60)
+        return cls(name="quick", n_initial=10, max_iterations=20, n_samples=16,
+                   tuning_initial=6, tuning_iterations=6, tuning_samples=16, aero_doe=60)
 
     @classmethod
     def paper(cls) -> "Budget":

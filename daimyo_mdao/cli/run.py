@@ -29,7 +29,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``run`` and ``ablation``."""
     p.add_argument("--budget", default=None, metavar=BUDGET_METAVAR,
                    help="tiny (smoke test: a few minutes), quick (the default without "
-                        "--problem: about ten minutes on 2 cores), paper (the paper's "
+                        "--problem: about four minutes on 2 cores), paper (the paper's "
                         "settings: hours), problem (the problem file's [budget], the default "
                         "with --problem) or a TOML file of Budget fields")
     add_problem_option(p)

@@ -120,8 +120,8 @@ def test_budget_docstring_and_readme_agree_on_the_quick_budget():
 
     readme = (pathlib.Path(__file__).resolve().parents[2] / "README.md").read_text()
     doc = " ".join(budget_module.__doc__.split())
-    assert "about ten minutes" in doc
-    assert "`quick` (default of `make run`, about ten\nminutes on 2 cores)" in readme
+    assert "about four minutes" in doc
+    assert "`quick` (default of `make run`, about four\nminutes on 2 cores)" in readme
     assert "a few minutes on 2 cores" not in " ".join(readme.split())
 
 
