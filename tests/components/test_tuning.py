@@ -172,15 +172,21 @@ def test_prefetched_gain_sets_fly_in_one_call_with_identical_results():
     assert comp.n_fly_calls == 2
 
 
-def test_tuning_driver_prefetches_its_initial_design():
+def _tuned_subproblem(settings):
+    """Run the tuning subproblem of 1 s references with ``settings``; return it."""
     refs = _refs(T=1.0)
-    s = TuningSettings(aero="lf", n_samples=1, n_initial=4, max_iterations=1)
-    comp = tuning_subproblem(refs[0].t.size, s, tuple(r.mission for r in refs))
+    comp = tuning_subproblem(refs[0].t.size, settings, tuple(r.mission for r in refs))
     outer = om.Problem(reports=False)
     outer.model.add_subsystem("tuning", comp, promotes=["*"])
     outer.setup()
     set_flight_inputs(outer, refs, C, AIR)
     outer.run_model()
+    return comp
+
+
+def test_tuning_driver_prefetches_its_initial_design():
+    comp = _tuned_subproblem(TuningSettings(aero="lf", n_samples=1, n_initial=4,
+                                            max_iterations=1))
     flights = comp.inner_problem.model.fcp.flights
     n_eval = len(comp.inner_problem.driver.evaluated)
     # the initial design (the two warm starts + Sobol points) in one call, then one per
@@ -191,14 +197,8 @@ def test_tuning_driver_prefetches_its_initial_design():
 
 
 def test_tuning_proposes_and_flies_its_candidates_in_batches():
-    refs = _refs(T=1.0)
-    s = TuningSettings(aero="lf", n_samples=1, n_initial=4, max_iterations=6, batch_size=4)
-    comp = tuning_subproblem(refs[0].t.size, s, tuple(r.mission for r in refs))
-    outer = om.Problem(reports=False)
-    outer.model.add_subsystem("tuning", comp, promotes=["*"])
-    outer.setup()
-    set_flight_inputs(outer, refs, C, AIR)
-    outer.run_model()
+    comp = _tuned_subproblem(TuningSettings(aero="lf", n_samples=1, n_initial=4,
+                                            max_iterations=6, batch_size=4))
     flights = comp.inner_problem.model.fcp.flights
     ev = comp.inner_problem.driver.evaluated
     # max_iterations counts candidates: 4 initial + 6 proposed, as batches of 4 and 2,

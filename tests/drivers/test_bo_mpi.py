@@ -67,13 +67,22 @@ def _cases(path):
     return rows
 
 
+def _own(info, ignore):
+    """A case's driver state without ``ignore``, with its own entry of the batch's p_success."""
+    out = {k: v for k, v in info.items() if k not in ignore}
+    hyper = dict(out.get("hyper") or {})
+    if "p_success" in hyper:  # one per proposal of the iteration: batches of q = 1 and 2 differ
+        hyper["p_success"] = hyper["p_success"][info["index"]]
+        out["hyper"] = hyper
+    return out
+
+
 def _same_run(a, b, ignore=()):
     """Same cases in the same order: designs, success flags, values and driver state."""
     assert len(a) == len(b)
     for ra, rb in zip(a, b):
         if ignore:
-            ia = {k: v for k, v in ra["info"].items() if k not in ignore}
-            assert ia == {k: v for k, v in rb["info"].items() if k not in ignore}
+            assert _own(ra["info"], ignore) == _own(rb["info"], ignore)
         else:  # iteration, index, unit point, y, hyper, acquisition, batch size
             assert ra["msg"] == rb["msg"]
         assert ra["success"] == rb["success"]

@@ -90,10 +90,12 @@ def test_cli_reference_holds_every_subcommands_help(site):
 
 def test_pages_state_what_the_issue_asks(site):
     start = _text(site, "getting_started")
-    assert "make run" in start and "make test" in start and "1178 s" in start
+    assert "make run" in start and "make test" in start and "574 s" in start
     assert "summary.json" in start and "cases.sql" in start
     repro = _text(site, "reproduction")
-    assert "pending" in repro and "0.8734" in repro and "6.079" in repro
+    assert "0.8734" in repro and "6.079" in repro
+    # the reference run's numbers (results/paper/summary.json)
+    assert "results/paper" in repro and "105.7" in repro and "56.2" in repro
     issues = _text(site, "known_issues")
     assert "landing" in issues and "elevon" in issues
     assert "K_phi" in _text(site, "blocks/aero")
