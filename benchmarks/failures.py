@@ -40,9 +40,9 @@ STAGES = ("aero", "trajectory", "tuning", "flight", "up")
 def _designs(args: argparse.Namespace) -> list[tuple[str, dict[str, float]]]:
     from daimyo_mdao.components.design import preset_design, sobol_designs
 
-    if args.set == "presets":
+    if args.from_run is None and args.set == "presets":
         return [(n, preset_design(n)) for n in ("baseline", "design1")]
-    if args.set == "doe":
+    if args.from_run is None and args.set == "doe":
         # the outer DaimyoBODriver's scrambled Sobol sequence for this seed
         return [(f"sobol{k}", d) for k, d in enumerate(sobol_designs(args.count, args.seed))]
     from daimyo_mdao.problems.run import read_cases

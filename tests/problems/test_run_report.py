@@ -52,3 +52,19 @@ def test_sobol_designs_are_the_runs_initial_design(tiny_run):
     rows = read_cases(tiny_run / "cases.sql")
     for row, design in zip(rows[:3], sobol_designs(3)):
         assert row["design"] == pytest.approx(design, rel=1e-12)
+
+
+def test_failure_taxonomy_reads_the_failed_designs_of_a_run(tiny_run):
+    import argparse
+
+    import failures
+
+    from daimyo_mdao.problems.run import read_cases
+
+    # the parser's defaults: --set presets stays set beside --from-run
+    args = argparse.Namespace(
+        set="presets", from_run=str(tiny_run), count=127, seed=0)
+    items = failures._designs(args)
+    failed = [r for r in read_cases(tiny_run / "cases.sql") if not r["success"]]
+    assert [name for name, _ in items] == [f"case{r['counter']}" for r in failed]
+    assert len(items) == 2
