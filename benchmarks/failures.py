@@ -109,6 +109,8 @@ def evaluate(item: tuple[str, dict[str, float]], budget_spec: str, seed: int) ->
     out["seconds"] = time.perf_counter() - t0
     model = prob.model
     try:
+        if out["stage"] == "aero":  # the AVL result there is an earlier design's
+            raise AttributeError
         out["static_margin"] = float(model.aero.avl.last_result.details["static_margin"])
         out["delta_star"] = float(np.degrees(model.aero.avl.last_result.delta_star))
     except AttributeError:
