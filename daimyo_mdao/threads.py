@@ -4,7 +4,7 @@ The framework's matrices are small (kriging kernels of a few hundred training
 points, 6 x 200 x 8 products per batch of flights), where a multi-threaded BLAS
 spends its time starting and synchronising threads; with two MPI ranks on two
 cores its threads also compete with the other rank. ``benchmarks/emulator.py
---threads`` measures the emulator both ways.
+--hf`` measures the emulator both ways.
 """
 
 from __future__ import annotations

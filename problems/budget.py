@@ -9,10 +9,9 @@ A budget fixes every knob that trades run time for fidelity. Three are named
 ``quick``
     The default of ``make run``: about four minutes on a 2-core machine, and still
     shows a real Pareto front (10 Sobol designs and 20 BO iterations, the paper's 16
-    Monte Carlo samples, a small tuning budget). Fewer samples (4 or 8) made the
-    variance objective so noisy that one design could dominate all others: seeds 0-2
-    gave 2, 1 and 2 Pareto designs dominating the baseline with 8 samples, 2, 2 and 2
-    with 16 (README, "The quick budget, measured").
+    Monte Carlo samples, a small tuning budget). With fewer samples the variance
+    objective is so noisy that one design can dominate all others (README, "The quick
+    budget, measured").
 ``paper``
     The paper's settings: Sobol DoE of 11 d - 5 = 127 designs, up to 200 BO
     iterations, stop at 0.1 % of the first iteration's improvement, the

@@ -337,7 +337,7 @@ class Emulator:
         u_prev = np.clip(np.array(u0, dtype=float), u_lo, u_hi)
 
         # per-flight arrays in the current order (flights that crashed or landed are
-        # dropped from them now and then, see _compact); perm maps them to the flights
+        # dropped from them now and then, below); perm maps them to the flights
         alive = np.ones(n, dtype=bool)
         reason = np.zeros(n, dtype=int)
         crash_t = np.full(n, np.nan)
@@ -355,6 +355,11 @@ class Emulator:
         done = {key: np.zeros(n_total, dtype=dt_) for key, dt_ in _PER_FLIGHT.items()}
         done["crash_time"][:] = np.nan
         n_integrated = 0
+
+        def flush(perm: np.ndarray, *values: np.ndarray) -> None:
+            # the current per-flight results, in _PER_FLIGHT's order, to their flights
+            for key, val in zip(_PER_FLIGHT, values):
+                done[key][perm] = val
         if record:
             rec_xi = np.full((k_max + 1, 12, n), np.nan)
             rec_u = np.full((k_max + 1, 4, n), np.nan)
@@ -436,12 +441,8 @@ class Emulator:
             if not record and nk >= 64 and np.count_nonzero(~alive[:nk]) >= nk // 4:
                 # drop crashed flights (ghosts) and finished ones from the arrays
                 keep = np.nonzero(alive & (steps > k))[0]
-                arrays = dict(alive=alive, reason=reason, crash_time=crash_t,
-                              thrust_integral=thrust, state_error_integral=serr,
-                              input_rate_integral=urate, pos2=pos2, att2=att2, pos_max=pos_max,
-                              att_max=att_max, pos_final=pos_final)
-                for key, val in arrays.items():
-                    done[key][perm] = val
+                flush(perm, alive, reason, crash_t, thrust, serr, urate, pos2, att2, pos_max,
+                      att_max, pos_final)
                 (alive, reason, crash_t, thrust, serr, urate, pos2, att2, pos_max, att_max,
                  pos_final, e2_prev, mission, pair, steps, gain_id, perm) = (
                     a[keep] for a in (alive, reason, crash_t, thrust, serr, urate, pos2, att2,
@@ -494,11 +495,8 @@ class Emulator:
             x[:, :nk] = self.integrate_period(x[:, :nk], u0, du, g0, dg, wk, P)
             u_prev[:, :nk] = u_new
 
-        arrays = dict(alive=alive, reason=reason, crash_time=crash_t, thrust_integral=thrust,
-                      state_error_integral=serr, input_rate_integral=urate, pos2=pos2,
-                      att2=att2, pos_max=pos_max, att_max=att_max, pos_final=pos_final)
-        for key, val in arrays.items():
-            done[key][perm] = val
+        flush(perm, alive, reason, crash_t, thrust, serr, urate, pos2, att2, pos_max, att_max,
+              pos_final)
         n_samp = grid.n_steps[mission_all] + 1
         return {
             "alive": done["alive"], "crash_reason": done["reason"],

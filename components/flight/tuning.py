@@ -111,9 +111,9 @@ class TuningSettings:
         Seed of the BO.
     batch_size : int
         Candidates proposed per BO iteration after the initial design (kriging
-        believer) and flown together: one batch of 4 costs about what 1.5 single
-        candidates cost, because the emulator's time per step is mostly fixed cost
-        at 64 flights.
+        believer) and flown together: at 64 flights per candidate the emulator's time
+        per step is mostly fixed cost, so a batch costs far less than its candidates
+        one at a time.
     gain_lower, gain_upper : tuple of float
         Search box (default: the paper's bounds).
     initial_gains : tuple of tuple of float
@@ -263,7 +263,8 @@ def default_driver(settings: TuningSettings) -> om.Driver:
     # the paper's stop rule inside the tuning (its budget is small and fixed; the outer
     # loop's front rule is for a front, not for one objective of 36 candidates)
     q = int(settings.batch_size)
-    n0 = 11 * 6 - 5 if settings.n_initial is None else int(settings.n_initial)
+    # the driver's default initial design, 11 d - 5 (d: the six gains)
+    n0 = 11 * len(GAIN_NAMES) - 5 if settings.n_initial is None else int(settings.n_initial)
     return DaimyoBODriver(n_initial=settings.n_initial,
                           max_iterations=-(-int(settings.max_iterations) // q), q=q,
                           max_evaluations=n0 + int(settings.max_iterations),
