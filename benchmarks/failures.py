@@ -13,7 +13,13 @@ failure that is the gain candidate with the fewest failed flights.
     python benchmarks/failures.py --set presets              # baseline and design 1
     python benchmarks/failures.py --set doe --count 127      # the paper run's Sobol DoE
     python benchmarks/failures.py --from-run out/            # the failed designs of a run
+    python benchmarks/failures.py --from-run out/ --first-success [--every 4]
     [--budget paper|quick|FILE] [--jobs 2] [--json FILE]
+
+``--first-success`` takes the run's *successful* designs instead (every ``--every``-th)
+and tunes each with the whole tuning budget (``TuningSettings.give_up_after_initial``
+off), printing the index of the first gain candidate that flew every sample of every
+mission: the evidence for ending a tuning whose initial design all failed.
 
 It prints one line per design, the static-margin split of failures and successes, and
 the taxonomy table (counts by stage, mission and criterion, with the share of crashes
@@ -48,7 +54,27 @@ def _designs(args: argparse.Namespace) -> list[tuple[str, dict[str, float]]]:
     from daimyo_mdao.problems.run import read_cases
 
     rows = read_cases(Path(args.from_run) / "cases.sql")
+    if getattr(args, "first_success", False):
+        ok = [r for r in rows if r["success"]][::max(1, int(args.every))]
+        return [(f"case{r['counter']}", r["design"]) for r in ok]
     return [(f"case{r['counter']}", r["design"]) for r in rows if not r["success"]]
+
+
+def _whole_tuning_budget() -> None:
+    """Tune with the whole budget in this process (no giving up after the initial design)."""
+    import dataclasses
+
+    from daimyo_mdao.problems import evaluation
+
+    if getattr(evaluation.tuning_settings, "_whole_budget", False):
+        return
+    original = evaluation.tuning_settings
+
+    def whole(*args: Any, **kwargs: Any) -> Any:
+        return dataclasses.replace(original(*args, **kwargs), give_up_after_initial=False)
+
+    whole._whole_budget = True  # type: ignore[attr-defined]
+    evaluation.tuning_settings = whole
 
 
 def _stage(message: str) -> str:
@@ -82,8 +108,14 @@ def _explain(comp, gains: np.ndarray, n_samples: int) -> tuple[list[dict], int]:
     return [f.to_dict() for f in fails], int(n_fail[best])
 
 
-def evaluate(item: tuple[str, dict[str, float]], budget_spec: str, seed: int) -> dict[str, Any]:
-    """Evaluate one design; return its outcome and failure taxonomy."""
+def evaluate(item: tuple[str, dict[str, float]], budget_spec: str, seed: int,
+             first_success: bool = False) -> dict[str, Any]:
+    """Evaluate one design; return its outcome and failure taxonomy.
+
+    With ``first_success`` the tuning spends its whole budget and the result holds
+    ``first_success`` (index of the first candidate that flew everything, None if none),
+    ``n_candidates`` and ``n_initial`` (the tuning's initial design).
+    """
     import openmdao.api as om
 
     from daimyo_mdao.problems.budget import Budget
@@ -91,10 +123,13 @@ def evaluate(item: tuple[str, dict[str, float]], budget_spec: str, seed: int) ->
 
     name, design = item
     warnings.simplefilter("ignore")
+    if first_success:
+        _whole_tuning_budget()
     budget = Budget.named(budget_spec)
-    prob = _PROBLEMS.get(budget_spec)
+    key = (budget_spec, first_success)
+    prob = _PROBLEMS.get(key)
     if prob is None:
-        prob = _PROBLEMS[budget_spec] = build_problem(budget, seed=seed, verbose=False)
+        prob = _PROBLEMS[key] = build_problem(budget, seed=seed, verbose=False)
         prob.setup()
         prob.final_setup()
     set_design(prob, design)
@@ -116,6 +151,13 @@ def evaluate(item: tuple[str, dict[str, float]], budget_spec: str, seed: int) ->
     except AttributeError:
         out["static_margin"] = out["delta_star"] = None
     out["failures"], out["failed_flights"] = [], 0
+    if first_success:
+        ev = model.tuning.inner_problem.driver.evaluated
+        ok = np.flatnonzero(np.asarray(ev.success, bool)) if ev is not None else []
+        out["first_success"] = int(ok[0]) if len(ok) else None
+        out["n_candidates"] = 0 if ev is None else len(ev)
+        out["n_initial"] = int(budget.tuning_initial)
+        return out
     if out["stage"] == "tuning":
         inner = model.tuning.inner_problem
         ev = inner.driver.evaluated
@@ -129,11 +171,25 @@ def evaluate(item: tuple[str, dict[str, float]], budget_spec: str, seed: int) ->
     return out
 
 
-_PROBLEMS: dict[str, Any] = {}
+_PROBLEMS: dict[tuple[str, bool], Any] = {}
 
 
 def _worker(args):
     return evaluate(*args)
+
+
+def first_success_report(results: list[dict[str, Any]]) -> str:
+    """Where the tuning of each successful design found its first flyable gain set."""
+    firsts = [r["first_success"] for r in results if r.get("first_success") is not None]
+    n0 = max((r["n_initial"] for r in results), default=0)
+    counts = Counter(firsts)
+    lines = [f"{len(results)} successful designs of the run; first candidate that flew "
+             f"everything (index, 0-based; initial design: 0-{n0 - 1}):"]
+    lines += [f"  {k:>3}: {counts[k]} designs" for k in sorted(counts)]
+    never = sum(1 for r in results if r.get("first_success") is None)
+    late = sum(1 for f in firsts if f >= n0)
+    lines.append(f"  after the initial design: {late}; never (failed here): {never}")
+    return "\n".join(lines)
 
 
 def report(results: list[dict[str, Any]]) -> str:
@@ -189,10 +245,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--jobs", type=int, default=1, help="processes (one AVL worker each)")
     p.add_argument("--json", metavar="FILE", help="write every design's result as JSON")
+    p.add_argument("--first-success", action="store_true",
+                   help="with --from-run: the successful designs, tuned with the whole "
+                        "budget; print where the first flyable gain set was found")
+    p.add_argument("--every", type=int, default=1,
+                   help="with --first-success: every N-th successful design")
     args = p.parse_args(argv)
+    if args.first_success and args.from_run is None:
+        p.error("--first-success needs --from-run")
     items = _designs(args)
     t0 = time.perf_counter()
-    work = [(it, args.budget, args.seed) for it in items]
+    work = [(it, args.budget, args.seed, args.first_success) for it in items]
     results = []
     if args.jobs > 1:
         with mp.get_context("spawn").Pool(args.jobs) as pool:
@@ -203,7 +266,8 @@ def main(argv: list[str] | None = None) -> int:
         for w in work:
             results.append(evaluate(*w))
             _line(results[-1])
-    print(f"\n{report(results)}\n({time.perf_counter() - t0:.0f} s, budget {args.budget}, "
+    table = first_success_report(results) if args.first_success else report(results)
+    print(f"\n{table}\n({time.perf_counter() - t0:.0f} s, budget {args.budget}, "
           f"{args.jobs} process(es))")
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1, default=float))
@@ -215,6 +279,10 @@ def _line(r: dict[str, Any]) -> None:
     sm_txt = "   -  " if sm is None else f"{100 * sm:6.1f}"
     ds = r.get("delta_star")
     ds_txt = "   -  " if ds is None else f"{ds:6.1f}"
+    if "first_success" in r:
+        print(f"{r['name']:<10} {r['stage']:<10} {r['seconds']:6.1f} s  first flyable "
+              f"candidate {r['first_success']} of {r['n_candidates']}", flush=True)
+        return
     crit = Counter(f["criterion"] for f in r["failures"]).most_common(2)
     print(f"{r['name']:<10} {r['stage']:<10} SM {sm_txt} % trim {ds_txt} deg "
           f"{r['seconds']:6.1f} s  {r['failed_flights']:3d} failed flights "

@@ -114,6 +114,14 @@ class TuningSettings:
         believer) and flown together: at 64 flights per candidate the emulator's time
         per step is mostly fixed cost, so a batch costs far less than its candidates
         one at a time.
+    give_up_after_initial : bool
+        End the tuning, the design failed, when no candidate of the initial design
+        (the warm-start gain sets and the Sobol candidates) flies every sample of
+        every mission. A design that flies at all flies some of them: on the
+        paper-budget run's successful designs the first candidate that flew
+        everything was among the first few (``benchmarks/failures.py
+        --first-success``), so the iterations after a failed initial design only
+        confirm the failure, at two thirds of the tuning's time.
     gain_lower, gain_upper : tuple of float
         Search box (default: the paper's bounds).
     initial_gains : tuple of tuple of float
@@ -137,6 +145,7 @@ class TuningSettings:
     stop_fraction: float = 1e-3
     bo_seed: int = 0
     batch_size: int = 4
+    give_up_after_initial: bool = True
     gain_lower: tuple[float, ...] = tuple(GAIN_LOWER)
     gain_upper: tuple[float, ...] = tuple(GAIN_UPPER)
     initial_gains: tuple[tuple[float, ...], ...] = field(
@@ -270,6 +279,7 @@ def default_driver(settings: TuningSettings) -> om.Driver:
                           max_evaluations=n0 + int(settings.max_iterations),
                           stop_fraction=settings.stop_fraction, seed=settings.bo_seed,
                           stop_rule="first", stop_patience=1,
+                          give_up_after_initial=bool(settings.give_up_after_initial),
                           initial_points=[list(g) for g in warm] or None)
 
 
@@ -310,7 +320,10 @@ def _describe_tuning_failure(prob: om.Problem) -> str:
     """Say why the FCP failed: how many gain candidates were flown, none flew everything."""
     ev = getattr(prob.driver, "evaluated", None)
     n = 0 if ev is None else len(ev)
-    return (f"no gain set flew every sample of every mission ({n} candidates tried); "
+    early = ("; stopped after the initial design, none of which flew"
+             if getattr(prob.driver, "stop_reason", "") == "no success in the initial design"
+             else "")
+    return (f"no gain set flew every sample of every mission ({n} candidates tried{early}); "
             "the design is not flyable with this controller and tuning budget")
 
 

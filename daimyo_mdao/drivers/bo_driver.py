@@ -196,6 +196,11 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
                      "(one objective: the spread of the values) for stop_patience "
                      "iterations, and the front grew no more; 'first': below stop_fraction "
                      "x the first iteration's acquisition (the paper's rule)")
+        declare("give_up_after_initial", default=False, types=bool,
+                desc="Stop after the initial design when none of its evaluations "
+                     "succeeded (stop_reason 'no success in the initial design'): for "
+                     "inner loops where a failed initial design is the evidence that "
+                     "the whole space fails, and the iterations would only confirm it")
         declare("seed", default=0, types=int, lower=0,
                 desc="Seed; iteration t draws from np.random.default_rng([seed, t])")
         declare("resume", default=False, types=bool,
@@ -447,6 +452,12 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
                 tasks.append(Task(doe[j], 0, j, "doe"))
         self._evaluate_tasks(tasks)
         self._log(f"initial design: {sum(r.success for r in records)} of {len(records)} ok")
+        if (self.options["give_up_after_initial"] and records
+                and not any(r.success for r in records)):
+            self.stop_reason = "no success in the initial design"
+            self._log(f"stop: {self.stop_reason}")
+            self._finish(records)
+            return True
 
         warm: dict[str, Any] | None = None
         self.stop_reason = "max_iterations"

@@ -89,22 +89,26 @@ def test_tuning_improves_on_the_initial_design_and_respects_bounds():
     assert np.isfinite(res.thrust_mean) and res.thrust_variance >= 0.0
 
 
-def test_unflyable_design_is_an_analysis_error():
+@pytest.mark.parametrize("give_up", [True, False])
+def test_unflyable_design_is_an_analysis_error(give_up):
     # the example: (practically) all gains zero -- no candidate flies the disturbed
-    # missions, the inner BO finds nothing feasible and the subproblem fails the design
+    # missions, the inner BO finds nothing feasible and the subproblem fails the design;
+    # by default it gives up after the initial design, none of which flew
     refs = _refs(T=1.5)
-    s = TuningSettings(aero="lf", n_samples=2, n_initial=4, max_iterations=1,
-                       gain_upper=tuple(1e-6 * GAIN_UPPER))
+    s = TuningSettings(aero="lf", n_samples=2, n_initial=4, max_iterations=2,
+                       gain_upper=tuple(1e-6 * GAIN_UPPER), give_up_after_initial=give_up)
     comp = tuning_subproblem(refs[0].t.size, s, tuple(r.mission for r in refs))
     outer = om.Problem(reports=False)
     outer.model.add_subsystem("tuning", comp, promotes=["*"])
     outer.setup()
     set_flight_inputs(outer, refs, C, AIR)
-    with pytest.raises(om.AnalysisError):
+    with pytest.raises(om.AnalysisError) as err:
         outer.run_model()
     assert comp.n_failures == 1
     drv = comp.inner_problem.driver
     assert not np.any(drv.evaluated.success)
+    assert len(drv.evaluated) == (4 if give_up else 4 + 2)
+    assert ("stopped after the initial design" in str(err.value)) == give_up
 
 
 @pytest.mark.slow

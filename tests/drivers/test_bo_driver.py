@@ -340,6 +340,52 @@ def test_failed_run_reports_failure_and_writes_nothing_to_stdout(capfd):
     assert capfd.readouterr().out == ""
 
 
+class _FailsBelow(om.ExplicitComponent):
+    """f = (x - 0.95)^2, failing (AnalysisError) for x < ``threshold``."""
+
+    def initialize(self):
+        self.options.declare("threshold", types=float)
+
+    def setup(self):
+        self.add_input("x", 0.0)
+        self.add_output("f", 0.0)
+
+    def compute(self, inputs, outputs):
+        if inputs["x"][0] < self.options["threshold"]:
+            raise om.AnalysisError("fails here")
+        outputs["f"] = (inputs["x"][0] - 0.95) ** 2
+
+
+def _fails_below(threshold, **driver_options):
+    prob = om.Problem()
+    prob.model.add_subsystem("c", _FailsBelow(threshold=threshold), promotes=["*"])
+    prob.model.add_design_var("x", lower=0.0, upper=1.0)
+    prob.model.add_objective("f")
+    prob.driver = DaimyoBODriver(seed=0, **driver_options)
+    prob.setup()
+    return prob
+
+
+def test_give_up_after_an_initial_design_that_all_failed():
+    # everything fails: the run ends after its 5 initial evaluations, not its 12
+    prob = _fails_below(2.0, n_initial=5, max_evaluations=12, give_up_after_initial=True)
+    assert not prob.run_driver().success
+    assert len(prob.driver.evaluated) == 5
+    assert prob.driver.stop_reason == "no success in the initial design"
+    # without the option the same problem spends its whole budget
+    prob = _fails_below(2.0, n_initial=5, max_evaluations=12)
+    prob.run_driver()
+    assert len(prob.driver.evaluated) == 12
+
+
+def test_give_up_does_not_fire_when_the_initial_design_has_a_success():
+    prob = _fails_below(0.5, n_initial=5, max_evaluations=10, give_up_after_initial=True)
+    assert prob.run_driver().success
+    ev = prob.driver.evaluated
+    assert np.any(ev.success[:5]) and len(ev) == 10
+    assert prob.driver.stop_reason != "no success in the initial design"
+
+
 def test_inner_tuner_in_a_nested_subproblem(capfd):
     from daimyo_mdao import nesting
 
