@@ -33,7 +33,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-_LINE = re.compile(r"it (\d+) #(\d+): (ok|FAILED).* in ([\d.]+) s on rank")
+# "... in 25.21 s on rank 0 | ..." under MPI, "... in 25.21 s | ..." serially
+_LINE = re.compile(r"it (\d+) #(\d+): (ok|FAILED).* in ([\d.]+) s(?: on rank \d+)? \|")
 _ELAPSED = re.compile(r"elapsed (\d+):(\d\d):(\d\d)")
 
 

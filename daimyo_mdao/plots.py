@@ -295,8 +295,10 @@ def plot_convergence(
     axes[0].set_ylabel(hypervolume_label, fontsize=9)
     if reference_point is not None:
         ref = ", ".join(f"{v:.4g}" for v in reference_point)
-        axes[0].text(0.01, 0.95, f"reference point ({ref})", transform=axes[0].transAxes,
-                     va="top", fontsize=7)
+        # bottom right, above the failure crosses: the curve rises there, and the
+        # "BO starts" label sits at the top
+        axes[0].text(0.99, 0.12, f"reference point ({ref})", transform=axes[0].transAxes,
+                     ha="right", va="bottom", fontsize=7)
     for k, (ax, name, col) in enumerate(zip(axes[1:], names, cols)):
         good = ok & np.isfinite(col)
         ax.plot(x[good], col[good], ls="none", marker="o", ms=3.5, color=NEUTRAL_COLOR,

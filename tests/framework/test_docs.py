@@ -3,6 +3,7 @@
 The build runs Sphinx's Python API on a copy of ``docs/`` in a temporary folder
 (warnings are errors, as ``make docs``), so nothing is written into the repository.
 """
+import json
 import re
 import shutil
 from pathlib import Path
@@ -94,8 +95,13 @@ def test_pages_state_what_the_issue_asks(site):
     assert "summary.json" in start and "cases.sql" in start
     repro = _text(site, "reproduction")
     assert "0.8734" in repro and "6.079" in repro
-    # the reference run's numbers (results/paper/summary.json)
-    assert "results/paper" in repro and "105.7" in repro and "56.2" in repro
+    # the reference run's numbers, as results/paper/summary.json holds them
+    summary = json.loads((REPO / "results" / "paper" / "summary.json").read_text())
+    assert "results/paper" in repro and f"{summary['n_evaluations']} evaluations" in repro
+    assert f"{summary['baseline']['mean']:.1f}" in repro
+    for design in summary["pareto"]:
+        assert f"| here, {design['label']} |" in repro
+        assert f"{design['mean']:.1f} | {design['variance']:.1f} |" in repro
     issues = _text(site, "known_issues")
     assert "landing" in issues and "elevon" in issues
     assert "K_phi" in _text(site, "blocks/aero")

@@ -32,6 +32,14 @@ def test_progress_log_times(tmp_path):
     t = run_report.log_times(log)
     assert (t["n_ok"], t["n_failed"], t["elapsed_s"]) == (2, 1, 130)
     assert t["failed_over_ok"] == pytest.approx(10.0 / 60.0)
+    # a serial run's lines name no rank; a failure's message may hold "in ... s" itself
+    log.write_text(
+        "[DaimyoBO] it 0 #0: ok in 30.0 s | 1/9 designs, elapsed 0:00:30\n"
+        "[DaimyoBO] it 0 #1: FAILED (AnalysisError: flew in 9.0 s then crashed) in 6.0 s | "
+        "2/9 designs, 1 failed, elapsed 0:00:36\n", encoding="utf-8")
+    t = run_report.log_times(log)
+    assert (t["n_ok"], t["n_failed"], t["elapsed_s"]) == (1, 1, 36)
+    assert t["failed_over_ok"] == pytest.approx(6.0 / 30.0)
 
 
 def test_report_of_a_recorded_run(tiny_run):
@@ -68,3 +76,39 @@ def test_failure_taxonomy_reads_the_failed_designs_of_a_run(tiny_run):
     failed = [r for r in read_cases(tiny_run / "cases.sql") if not r["success"]]
     assert [name for name, _ in items] == [f"case{r['counter']}" for r in failed]
     assert len(items) == 2
+
+
+def test_first_success_takes_the_successful_designs_and_the_whole_tuning_budget(
+        tiny_run, monkeypatch):
+    import argparse
+
+    import failures
+
+    from daimyo_mdao.problems import evaluation
+    from daimyo_mdao.problems.budget import Budget
+    from daimyo_mdao.problems.problem_spec import ProblemSpec
+    from daimyo_mdao.problems.run import read_cases
+
+    args = argparse.Namespace(set="presets", from_run=str(tiny_run), count=127, seed=0,
+                              first_success=True, every=1)
+    ok = [r for r in read_cases(tiny_run / "cases.sql") if r["success"]]
+    assert [name for name, _ in failures._designs(args)] == [f"case{r['counter']}"
+                                                              for r in ok]
+    # the budget's settings give up after the initial design; the benchmark's do not
+    spec, budget = ProblemSpec.paper(), Budget.named("tiny")
+    assert evaluation.tuning_settings(spec, budget, 0).give_up_after_initial
+    monkeypatch.setattr(evaluation, "tuning_settings", evaluation.tuning_settings)
+    failures._whole_tuning_budget()
+    settings = evaluation.tuning_settings(spec, budget, 0)
+    assert not settings.give_up_after_initial
+    assert settings.n_initial == budget.tuning_initial
+
+
+def test_first_success_report_counts_late_and_never():
+    import failures
+
+    rows = [{"first_success": k, "n_initial": 12} for k in (0, 0, 1, 13)]
+    rows.append({"first_success": None, "n_initial": 12})
+    text = failures.first_success_report(rows)
+    assert "    0: 2 designs" in text and "    1: 1 designs" in text
+    assert "after the initial design: 1; never (failed here): 1" in text
