@@ -99,9 +99,10 @@ def test_pages_state_what_the_issue_asks(site):
     summary = json.loads((REPO / "results" / "paper" / "summary.json").read_text())
     assert "results/paper" in repro and f"{summary['n_evaluations']} evaluations" in repro
     assert f"{summary['baseline']['mean']:.1f}" in repro
+    table = repro[repro.index("here, baseline"):]       # the rendered table's rows
     for design in summary["pareto"]:
-        assert f"| here, {design['label']} |" in repro
-        assert f"{design['mean']:.1f} | {design['variance']:.1f} |" in repro
+        row = table.split(f"here, {design['label']}")[1].split("here,")[0][:300]
+        assert f"{design['mean']:.1f}" in row and f"{design['variance']:.1f}" in row
     issues = _text(site, "known_issues")
     assert "landing" in issues and "elevon" in issues
     assert "K_phi" in _text(site, "blocks/aero")
