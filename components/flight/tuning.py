@@ -117,11 +117,10 @@ class TuningSettings:
     give_up_after_initial : bool
         End the tuning, the design failed, when no candidate of the initial design
         (the warm-start gain sets and the Sobol candidates) flies every sample of
-        every mission. A design that flies at all flies some of them: on the
-        paper-budget run's successful designs the first candidate that flew
-        everything was among the first few (``benchmarks/failures.py
-        --first-success``), so the iterations after a failed initial design only
-        confirm the failure, at two thirds of the tuning's time.
+        every mission. A design that flies at all is flown by one of the warm-start
+        gain sets (the evidence: ``benchmarks/failures.py --first-success`` on a
+        recorded run, README), so the iterations after a failed initial design only
+        confirm the failure.
     gain_lower, gain_upper : tuple of float
         Search box (default: the paper's bounds).
     initial_gains : tuple of tuple of float
