@@ -117,10 +117,10 @@ class TuningSettings:
     give_up_after_initial : bool
         End the tuning, the design failed, when no candidate of the initial design
         (the warm-start gain sets and the Sobol candidates) flies every sample of
-        every mission. A design that flies at all is flown by one of the warm-start
-        gain sets (the evidence: ``benchmarks/failures.py --first-success`` on a
-        recorded run, README), so the iterations after a failed initial design only
-        confirm the failure.
+        every mission. On a recorded run every successful design sampled was flown
+        by a warm-start gain set (``benchmarks/failures.py --first-success``,
+        README), so the iterations after a failed initial design would only confirm
+        the failure.
     gain_lower, gain_upper : tuple of float
         Search box (default: the paper's bounds).
     initial_gains : tuple of tuple of float
