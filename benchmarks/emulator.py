@@ -21,15 +21,16 @@ Times are CPU seconds of this process (``time.process_time``, all its threads),
 which a loaded machine distorts less than wall time; wall times are printed as
 well.
 
-``--hf`` also measures the HF emulator the way a design evaluation flies it
-before and after the BLAS limit (:attr:`EmulatorSettings.blas_threads`): the
-reference path is the same code with the process's default BLAS threads (what
-every evaluation flew until the limit existed), the new path the default of one
-thread. Both fly the same flights; the physics check flies 128 flights (4
-missions x 8 samples x 4 gain sets) of the baseline and of the paper run's first
-Sobol design on both paths and compares the thrust integral of every flight and
-the set of crashed flights. ``--json`` prints one JSON object
-(``hf_steps_per_s``, ``reference_hf_steps_per_s``, ...) instead of the text.
+``--hf`` also measures the HF emulator the way a design evaluation flies it,
+side by side with the previous path in the same run: the reference path sums the
+kriging surrogates with NumPy's passes (``KrigingAeroModel(kernel="numpy")``, what
+every evaluation flew before the compiled kernel), the new path the default
+compiled kernel (:mod:`~daimyo_mdao.components.aero.kriging_kernel`). Both fly
+the same flights; the physics check flies 128 flights (4 missions x 8 samples x 4
+gain sets) of the baseline and of the paper run's first Sobol design on both
+paths and compares the thrust integral of every flight and the set of crashed
+flights. ``--json`` prints one JSON object (``hf_steps_per_s``,
+``reference_hf_steps_per_s``, ...) instead of the text.
 
 Run: ``python benchmarks/emulator.py [--samples 16] [--gain-sets 16] [--hf] [--json]``
 """
@@ -118,22 +119,21 @@ def _hf_design(name):
 
 
 def hf_comparison(n_samples, n_gain_sets):
-    """HF emulator: the reference path (process BLAS threads) against the new default."""
-    from threadpoolctl import threadpool_info
-
+    """HF emulator: the NumPy reference path against the compiled kernel (module notes)."""
     from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
 
-    default_threads = max((i["num_threads"] for i in threadpool_info()
-                           if i["user_api"] == "blas"), default=1)
-    paths = {"reference": EmulatorSettings(blas_threads=None), "new": EmulatorSettings()}
-    out = {"blas_threads_reference": int(default_threads), "blas_threads_new": 1}
+    paths = {"reference": "numpy", "new": "auto"}
+    out = {"reference_path": "kriging sums in NumPy passes",
+           "new_path": "kriging sums in the compiled kernel"}
     checks = []
     for name in ("baseline", "sobol0"):
         print(f"[HF] {name}: AVL surrogates and references ...")
         aero, geo, coeffs, refs = _hf_design(name)
         ctrl = CascadedController(coeffs, **trim_kwargs(aero))
-        ems = {k: Emulator(KrigingAeroModel(aero.surrogates), Airframe.from_geometry(geo), ctrl,
-                           Disturbances(), settings=v) for k, v in paths.items()}
+        ems = {k: Emulator(KrigingAeroModel(aero.surrogates, kernel=v),
+                           Airframe.from_geometry(geo), ctrl, Disturbances())
+               for k, v in paths.items()}
+        out["kernel_new"] = ems["new"].aero.kernel
         if name == "baseline":
             gains = (np.repeat(GAINS[None], n_gain_sets, axis=0)
                      * np.linspace(0.8, 1.0, n_gain_sets)[:, None])

@@ -16,6 +16,10 @@ so that the cross term of all six models is one matrix product
 ``(6 n_train x d) @ (d x n)`` and the last term is precomputed. The result is the
 same prediction (``tests/components/test_emulator.py`` checks it against
 ``hf_force_torque`` to 1e-9 relative), in the emulator's component-first layout.
+Where Numba is installed the sums over the training points run in the compiled
+kernel of :mod:`~daimyo_mdao.components.aero.kriging_kernel` (the same expansion
+fused into one loop with a vectorised exponential); ``kernel="numpy"`` keeps the
+NumPy passes, the reference path of ``benchmarks/emulator.py --hf``.
 """
 
 from __future__ import annotations
@@ -23,6 +27,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+
+from daimyo_mdao.components.aero import kriging_kernel
 
 __all__ = ["KrigingAeroModel"]
 
@@ -39,9 +45,15 @@ class KrigingAeroModel:
         r b/2V`` (``avl_model.FEATURE_NAMES``).
     rho : float
         Air density [kg/m^3].
+    kernel : {"auto", "compiled", "numpy"}
+        How the kriging sums are evaluated: the compiled kernel
+        (:mod:`~daimyo_mdao.components.aero.kriging_kernel`, several times faster,
+        the same numbers to about 1e-8 relative), NumPy's passes (the reference
+        path), or ``"auto"``: the compiled kernel where it applies (Numba
+        installed, the six models sharing one normalisation of the 8 features).
     """
 
-    def __init__(self, surrogates: Any, rho: float = 1.225):
+    def __init__(self, surrogates: Any, rho: float = 1.225, kernel: str = "auto"):
         self.surrogates = surrogates
         self.rho = float(rho)
         models = surrogates.models
@@ -61,6 +73,17 @@ class KrigingAeroModel:
         self._linear = models[0].trend == "linear"
         self._y_off = np.array([m.y_offset for m in models])[:, None]
         self._y_scale = np.array([m.y_scale for m in models])[:, None]
+        if kernel not in ("auto", "compiled", "numpy"):
+            raise ValueError(f"kernel must be 'auto', 'compiled' or 'numpy', not {kernel!r}")
+        fits = kriging_kernel.AVAILABLE and self._shared and self._d == kriging_kernel.FEATURES
+        if kernel == "compiled" and not fits:
+            raise ValueError("the compiled kriging kernel needs numba and 8 shared features")
+        self.kernel = "compiled" if kernel != "numpy" and fits else "numpy"
+        if self.kernel == "compiled":
+            self._w2 = np.ascontiguousarray(2.0 * theta[:, None, :] * xt)       # (k, n_t, d)
+            self._gamma2 = np.ascontiguousarray(self._gamma[:, 0, :])         # (k, n_t)
+            self._c2 = np.ascontiguousarray(self._c2)
+            self._theta = np.ascontiguousarray(theta)
 
     #: Flights per block of the kernel evaluation (keeps the 6 x n_train x block array in cache).
     block = 128
@@ -68,6 +91,10 @@ class KrigingAeroModel:
     def coefficients_rows(self, features: np.ndarray) -> np.ndarray:
         """Coefficients ``(6, n)`` at features ``(d, n)``."""
         n = features.shape[1]
+        if self.kernel == "compiled":
+            xn = (features - self._off[0][:, None]) / self._scale[0][:, None]
+            y = kriging_kernel.kriging_sums(xn, self._w2, self._c2, self._theta, self._gamma2)
+            return self._finish(y, xn)
         if n <= self.block:
             return self._coefficients(features)
         out = np.empty((self._k, n))
@@ -93,12 +120,18 @@ class KrigingAeroModel:
         arg -= self._c2[:, :, None]
         np.exp(arg, out=arg)
         y = np.matmul(self._gamma, arg)[:, 0, :]                               # (k, n)
+        if basis is not None:
+            return self._finish(y, basis)
         y += self._beta[:, :1]
         if self._linear:
-            if basis is not None:
-                y += self._beta[:, 1:] @ basis
-            else:
-                y += np.einsum("kd,kdn->kn", self._beta[:, 1:], xn_k)
+            y += np.einsum("kd,kdn->kn", self._beta[:, 1:], xn_k)
+        return self._y_off + self._y_scale * y
+
+    def _finish(self, y: np.ndarray, xn: np.ndarray) -> np.ndarray:
+        """Coefficients from the kernel sums ``y (6, n)`` at shared normalised features."""
+        y += self._beta[:, :1]
+        if self._linear:
+            y += self._beta[:, 1:] @ xn
         return self._y_off + self._y_scale * y
 
     def features_rows(self, v_local: np.ndarray, omega_local: np.ndarray,

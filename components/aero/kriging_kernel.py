@@ -1,0 +1,174 @@
+"""Compiled kernel of the HF kriging mean: one fused loop, vectorised exponential.
+
+:class:`~daimyo_mdao.components.aero.kriging_model.KrigingAeroModel` spends most of
+an HF flight's time in ``sum_i gamma_i exp(2 w_i . x - a(x) - c_i)`` over the
+training points ``i`` of the six coefficient models. NumPy evaluates it in passes
+(a matrix product, three elementwise passes, ``exp``, a second product) through an
+``n_train x n`` array, and its float64 ``exp`` is vectorised only with AVX-512; on
+AVX2 processors it runs one number at a time. This kernel, compiled by Numba for
+the host processor, fuses the passes into one loop over the flights per training
+point, with the exponential inlined as arithmetic the compiler vectorises:
+
+* Cody-Waite reduction ``x = k ln 2 + r``, ``|r| <= ln 2 / 2`` (``k`` rounded with
+  the ``1.5 * 2^52`` trick, ``ln 2`` split in two parts so ``r`` is exact);
+* the Taylor polynomial of ``e^r`` to degree 13 (truncation below 2e-16 on that
+  interval), evaluated by Estrin's scheme;
+* ``2^-k`` built in the exponent bits.
+
+The arguments are squared distances (``x <= 0``); below -700 the argument is
+clamped (``e^-700 = 1e-304``: the term vanishes against the others). Against
+``numpy.exp`` the relative error is at most a few units in the last place, which
+the kriging's own cancellation between large weights ``gamma_i`` dwarfs: the
+coefficients agree with the NumPy path to about 1e-8 relative
+(``tests/components/test_kriging_kernel.py``); ``benchmarks/emulator.py --hf``
+compares the flights of both paths and their speed.
+
+Numba is a declared dependency; without it (or for surrogates the kernel does not
+cover) :class:`KrigingAeroModel` keeps the NumPy path, which gives the same numbers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:  # pragma: no cover - exercised by the import itself
+    from llvmlite import ir
+    from numba import njit, types
+    from numba.extending import intrinsic
+except ImportError:  # pragma: no cover - numba is a declared dependency
+    njit = None
+
+__all__ = ["AVAILABLE", "FEATURES", "exp_nonpositive", "kriging_sums"]
+
+#: Number of surrogate features the kernel is written for (``avl_model.FEATURE_NAMES``).
+FEATURES = 8
+
+#: Whether Numba imported (the kernel exists).
+AVAILABLE = njit is not None
+
+_LOG2E = 1.4426950408889634
+_LN2_HI = 6.93147180369123816490e-01      # ln 2 to 32 bits: k * _LN2_HI is exact
+_LN2_LO = 1.90821492927058770002e-10      # the rest of ln 2
+_ROUND = 6755399441055744.0               # 1.5 * 2^52: adding it rounds to an integer
+#: Floating-point licences of the kernel: no reassociation (the reduction and the
+#: rounding trick above rely on the written order), fused multiply-adds allowed.
+_FASTMATH = {"nnan", "ninf", "nsz", "contract"}
+
+if AVAILABLE:
+    @intrinsic
+    def _bits_to_float(typingctx, bits):
+        """Reinterpret an int64 as the float64 with the same bits."""
+        sig = types.float64(types.int64)
+
+        def codegen(context, builder, signature, args):
+            return builder.bitcast(args[0], ir.DoubleType())
+
+        return sig, codegen
+
+    @njit(fastmath=_FASTMATH, inline="always", cache=True)
+    def _exp_neg(x: float) -> float:
+        x = max(x, -700.0)
+        kf = (-x * _LOG2E + _ROUND) - _ROUND                  # round(-x / ln 2)
+        r = (x + kf * _LN2_HI) + kf * _LN2_LO                  # |r| <= ln 2 / 2
+        r2 = r * r
+        r4 = r2 * r2
+        r8 = r4 * r4
+        h0 = (1.0 + r) + r2 * (0.5 + r * (1.0 / 6.0))
+        h1 = (1.0 / 24.0 + r * (1.0 / 120.0)) + r2 * (1.0 / 720.0 + r * (1.0 / 5040.0))
+        h2 = ((1.0 / 40320.0 + r * (1.0 / 362880.0))
+              + r2 * (1.0 / 3628800.0 + r * (1.0 / 39916800.0)))
+        h3 = 1.0 / 479001600.0 + r * (1.0 / 6227020800.0)
+        p = (h0 + r4 * h1) + r8 * (h2 + r4 * h3)
+        k = np.int32(kf)
+        return p * _bits_to_float(np.int64(1023 - k) << 52)
+
+    @njit(fastmath=_FASTMATH, cache=True)
+    def _exp_array(x: np.ndarray, out: np.ndarray) -> None:
+        for j in range(x.size):
+            out[j] = _exp_neg(x[j])
+
+    @njit(fastmath=_FASTMATH, cache=True)
+    def _kriging_sums(xn, w2, c2, theta, gamma, out):
+        k, nt = c2.shape
+        n = xn.shape[1]
+        x0, x1, x2, x3 = xn[0], xn[1], xn[2], xn[3]
+        x4, x5, x6, x7 = xn[4], xn[5], xn[6], xn[7]
+        a = np.empty(n)
+        for m in range(k):
+            t = theta[m]
+            o = out[m]
+            for j in range(n):
+                a[j] = (t[0] * x0[j] * x0[j] + t[1] * x1[j] * x1[j]
+                        + t[2] * x2[j] * x2[j] + t[3] * x3[j] * x3[j]
+                        + t[4] * x4[j] * x4[j] + t[5] * x5[j] * x5[j]
+                        + t[6] * x6[j] * x6[j] + t[7] * x7[j] * x7[j])
+                o[j] = 0.0
+            for i in range(nt):
+                wi = w2[m, i]
+                w0, w1, w2_, w3 = wi[0], wi[1], wi[2], wi[3]
+                w4, w5, w6, w7 = wi[4], wi[5], wi[6], wi[7]
+                c = c2[m, i]
+                g = gamma[m, i]
+                for j in range(n):
+                    s = (((w0 * x0[j] + w1 * x1[j]) + (w2_ * x2[j] + w3 * x3[j]))
+                         + ((w4 * x4[j] + w5 * x5[j]) + (w6 * x6[j] + w7 * x7[j])))
+                    o[j] += g * _exp_neg(s - a[j] - c)
+
+
+def exp_nonpositive(x: np.ndarray) -> np.ndarray:
+    """Return the kernel's exponential of numbers ``<= 0`` (for tests and checks).
+
+    Parameters
+    ----------
+    x : ndarray
+        Arguments; values below -700 are treated as -700.
+
+    Returns
+    -------
+    ndarray
+        ``exp(x)``, to a few units in the last place.
+    """
+    if not AVAILABLE:
+        raise ImportError("numba is not installed: the compiled kriging kernel is unavailable")
+    x = np.ascontiguousarray(x, dtype=float).ravel()
+    out = np.empty_like(x)
+    _exp_array(x, out)
+    return out
+
+
+def kriging_sums(xn: np.ndarray, w2: np.ndarray, c2: np.ndarray, theta: np.ndarray,
+                 gamma: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Kernel sums ``sum_i gamma_ki exp(-sum_d theta_kd (x_dj - x_kid)^2)`` of ``k`` models.
+
+    The squared distance is expanded as in
+    :class:`~daimyo_mdao.components.aero.kriging_model.KrigingAeroModel`: the
+    exponent is ``w2_ki . x_j - a_kj - c2_ki`` with ``w2 = 2 theta x_train``,
+    ``a = theta . x^2`` and ``c2 = theta . x_train^2``.
+
+    Parameters
+    ----------
+    xn : ndarray, shape (8, n)
+        Normalised features of ``n`` states (C-contiguous rows).
+    w2 : ndarray, shape (k, n_train, 8)
+        Twice the scaled training points, ``2 theta_k x_train_k``.
+    c2 : ndarray, shape (k, n_train)
+        ``sum_d theta_kd x_train_kid^2``.
+    theta : ndarray, shape (k, 8)
+        Correlation parameters.
+    gamma : ndarray, shape (k, n_train)
+        Kriging weights.
+    out : ndarray, shape (k, n), optional
+        Output array.
+
+    Returns
+    -------
+    ndarray, shape (k, n)
+    """
+    if not AVAILABLE:
+        raise ImportError("numba is not installed: the compiled kriging kernel is unavailable")
+    if xn.shape[0] != FEATURES or w2.shape[2] != FEATURES:
+        raise ValueError(f"the kriging kernel is written for {FEATURES} features")
+    if out is None:
+        out = np.empty((c2.shape[0], xn.shape[1]))
+    _kriging_sums(np.ascontiguousarray(xn), w2, c2, theta, gamma, out)
+    return out
