@@ -50,9 +50,11 @@ _LOG2E = 1.4426950408889634
 _LN2_HI = 6.93147180369123816490e-01      # ln 2 to 32 bits: k * _LN2_HI is exact
 _LN2_LO = 1.90821492927058770002e-10      # the rest of ln 2
 _ROUND = 6755399441055744.0               # 1.5 * 2^52: adding it rounds to an integer
-#: Floating-point licences of the kernel: no reassociation (the reduction and the
-#: rounding trick above rely on the written order), fused multiply-adds allowed.
-_FASTMATH = {"nnan", "ninf", "nsz", "contract"}
+#: Floating-point licences of the kernel: fused multiply-adds only (the rounding
+#: trick relies on the written order; NaN and infinity propagate as in NumPy).
+_FASTMATH = {"contract"}
+#: Largest |s| of the exponent's cross term ``s = w2 . x`` the short series takes.
+_SMALL = 0.2
 
 if AVAILABLE:
     @intrinsic
@@ -67,7 +69,8 @@ if AVAILABLE:
 
     @njit(fastmath=_FASTMATH, inline="always", cache=True)
     def _exp_neg(x: float) -> float:
-        x = max(x, -700.0)
+        if x < -700.0:                                         # NaN passes through
+            x = -700.0
         kf = (-x * _LOG2E + _ROUND) - _ROUND                  # round(-x / ln 2)
         r = (x + kf * _LN2_HI) + kf * _LN2_LO                  # |r| <= ln 2 / 2
         r2 = r * r
@@ -87,32 +90,71 @@ if AVAILABLE:
         for j in range(x.size):
             out[j] = _exp_neg(x[j])
 
+    @njit(fastmath=_FASTMATH, inline="always", cache=True)
+    def _exp_small(s: float) -> float:
+        # e^s for |s| <= _SMALL: Taylor to degree 11 (truncation below 1e-17 relative)
+        p = 1.0 / 39916800.0
+        p = p * s + 1.0 / 3628800.0
+        p = p * s + 1.0 / 362880.0
+        p = p * s + 1.0 / 40320.0
+        p = p * s + 1.0 / 5040.0
+        p = p * s + 1.0 / 720.0
+        p = p * s + 1.0 / 120.0
+        p = p * s + 1.0 / 24.0
+        p = p * s + 1.0 / 6.0
+        p = p * s + 0.5
+        p = p * s + 1.0
+        return p * s + 1.0
+
     @njit(fastmath=_FASTMATH, cache=True)
-    def _kriging_sums(xn, w2, c2, theta, gamma, out):
+    def _kriging_sums(xn, w2, c2, theta, gamma, gamma_c, w_max, out):
         k, nt = c2.shape
         n = xn.shape[1]
         x0, x1, x2, x3 = xn[0], xn[1], xn[2], xn[3]
         x4, x5, x6, x7 = xn[4], xn[5], xn[6], xn[7]
         a = np.empty(n)
+        bound = np.empty(n)
         for m in range(k):
             t = theta[m]
+            wm = w_max[m]
             o = out[m]
             for j in range(n):
                 a[j] = (t[0] * x0[j] * x0[j] + t[1] * x1[j] * x1[j]
                         + t[2] * x2[j] * x2[j] + t[3] * x3[j] * x3[j]
                         + t[4] * x4[j] * x4[j] + t[5] * x5[j] * x5[j]
                         + t[6] * x6[j] * x6[j] + t[7] * x7[j] * x7[j])
+                bound[j] = (wm[0] * abs(x0[j]) + wm[1] * abs(x1[j]) + wm[2] * abs(x2[j])
+                            + wm[3] * abs(x3[j]) + wm[4] * abs(x4[j]) + wm[5] * abs(x5[j])
+                            + wm[6] * abs(x6[j]) + wm[7] * abs(x7[j]))
                 o[j] = 0.0
+            # every flight: e^(s - a - c) = e^-a (e^-c e^s) with e^s of the small s alone
             for i in range(nt):
                 wi = w2[m, i]
                 w0, w1, w2_, w3 = wi[0], wi[1], wi[2], wi[3]
                 w4, w5, w6, w7 = wi[4], wi[5], wi[6], wi[7]
-                c = c2[m, i]
-                g = gamma[m, i]
+                g = gamma_c[m, i]
                 for j in range(n):
                     s = (((w0 * x0[j] + w1 * x1[j]) + (w2_ * x2[j] + w3 * x3[j]))
                          + ((w4 * x4[j] + w5 * x5[j]) + (w6 * x6[j] + w7 * x7[j])))
-                    o[j] += g * _exp_neg(s - a[j] - c)
+                    if s > _SMALL:                       # finite for the flights redone
+                        s = _SMALL                       # below; NaN passes through
+                    if s < -_SMALL:
+                        s = -_SMALL
+                    o[j] += g * _exp_small(s)
+            for j in range(n):
+                o[j] *= _exp_neg(-a[j])
+            # flights whose |s| may exceed _SMALL (far outside the training data): the
+            # general exponential of the whole exponent
+            for j in range(n):
+                if not bound[j] <= _SMALL:
+                    acc = 0.0
+                    for i in range(nt):
+                        wi = w2[m, i]
+                        s = (((wi[0] * x0[j] + wi[1] * x1[j]) + (wi[2] * x2[j] + wi[3] * x3[j]))
+                             + ((wi[4] * x4[j] + wi[5] * x5[j])
+                                + (wi[6] * x6[j] + wi[7] * x7[j])))
+                        acc += gamma[m, i] * _exp_neg(s - a[j] - c2[m, i])
+                    o[j] = acc
 
 
 def exp_nonpositive(x: np.ndarray) -> np.ndarray:
@@ -137,7 +179,9 @@ def exp_nonpositive(x: np.ndarray) -> np.ndarray:
 
 
 def kriging_sums(xn: np.ndarray, w2: np.ndarray, c2: np.ndarray, theta: np.ndarray,
-                 gamma: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+                 gamma: np.ndarray, out: np.ndarray | None = None,
+                 gamma_c: np.ndarray | None = None, w_max: np.ndarray | None = None,
+                 ) -> np.ndarray:
     """Kernel sums ``sum_i gamma_ki exp(-sum_d theta_kd (x_dj - x_kid)^2)`` of ``k`` models.
 
     The squared distance is expanded as in
@@ -159,6 +203,9 @@ def kriging_sums(xn: np.ndarray, w2: np.ndarray, c2: np.ndarray, theta: np.ndarr
         Kriging weights.
     out : ndarray, shape (k, n), optional
         Output array.
+    gamma_c, w_max : ndarray, shape (k, n_train) and (k, 8), optional
+        ``gamma exp(-c2)`` and ``max_i |w2_ki|`` (computed when not given; a caller
+        that evaluates the same models often passes them precomputed).
 
     Returns
     -------
@@ -170,5 +217,9 @@ def kriging_sums(xn: np.ndarray, w2: np.ndarray, c2: np.ndarray, theta: np.ndarr
         raise ValueError(f"the kriging kernel is written for {FEATURES} features")
     if out is None:
         out = np.empty((c2.shape[0], xn.shape[1]))
-    _kriging_sums(np.ascontiguousarray(xn), w2, c2, theta, gamma, out)
+    if gamma_c is None:
+        gamma_c = gamma * np.exp(-c2)
+    if w_max is None:
+        w_max = np.abs(w2).max(axis=1)
+    _kriging_sums(np.ascontiguousarray(xn), w2, c2, theta, gamma, gamma_c, w_max, out)
     return out

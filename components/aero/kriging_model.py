@@ -84,6 +84,8 @@ class KrigingAeroModel:
             self._gamma2 = np.ascontiguousarray(self._gamma[:, 0, :])         # (k, n_t)
             self._c2 = np.ascontiguousarray(self._c2)
             self._theta = np.ascontiguousarray(theta)
+            self._gamma_c = self._gamma2 * np.exp(-self._c2)
+            self._w_max = np.abs(self._w2).max(axis=1)
 
     #: Flights per block of the kernel evaluation (keeps the 6 x n_train x block array in cache).
     block = 128
@@ -93,7 +95,8 @@ class KrigingAeroModel:
         n = features.shape[1]
         if self.kernel == "compiled":
             xn = (features - self._off[0][:, None]) / self._scale[0][:, None]
-            y = kriging_kernel.kriging_sums(xn, self._w2, self._c2, self._theta, self._gamma2)
+            y = kriging_kernel.kriging_sums(xn, self._w2, self._c2, self._theta, self._gamma2,
+                                            gamma_c=self._gamma_c, w_max=self._w_max)
             return self._finish(y, xn)
         if n <= self.block:
             return self._coefficients(features)

@@ -35,8 +35,14 @@ def test_exponential_within_a_few_ulp_of_numpy():
     assert np.all(low == np.exp(-700.0))
 
 
-def _surrogates(shared: bool = True, seed: int = 0, n_train: int = 60, big: bool = False):
-    """Six random smooth kriging models over the 8 features (no AVL run)."""
+def _surrogates(shared: bool = True, seed: int = 0, n_train: int = 60, big: bool = False,
+                theta: tuple[float, float] = (0.5, 8.0)):
+    """Six random smooth kriging models over the 8 features (no AVL run).
+
+    ``theta`` of the order of 1 sends every state through the kernel's general
+    exponential; the AVL surrogates' long correlation lengths (``theta`` of 1e-3 to
+    1e-2, weights of 1e5 to 1e6 that cancel) through its short series.
+    """
     rng = np.random.default_rng(seed)
     d = 8
     xt = rng.uniform(-1.0, 1.0, (n_train, d))
@@ -48,7 +54,7 @@ def _surrogates(shared: bool = True, seed: int = 0, n_train: int = 60, big: bool
         # kriging with a small nugget has them (the cancellation the kernel must keep)
         g = rng.normal(0, 1e5 if big else 0.01, n_train)
         models.append(KrigingArrays(
-            x_train=xt, x_offset=o, x_scale=s, theta=rng.uniform(0.5, 8.0, d),
+            x_train=xt, x_offset=o, x_scale=s, theta=rng.uniform(*theta, d),
             beta=np.concatenate([[0.1 * k], rng.normal(0, 0.01, d)]), gamma=g,
             # forces of a wing's size, moments small enough that the open-loop flight
             # below stays in the air for a while
@@ -66,12 +72,22 @@ def _states(n=300, seed=3):
     return v, w, dl
 
 
-@pytest.mark.parametrize("big", [False, True])
-def test_compiled_kernel_gives_the_numpy_path_and_hf_force_torque(big):
-    surr = _surrogates(big=big)
+@pytest.mark.parametrize("theta", [(0.5, 8.0), (1e-3, 2e-2)], ids=["general", "series"])
+@pytest.mark.parametrize("big", [False, True], ids=["small-weights", "cancelling-weights"])
+def test_compiled_kernel_gives_the_numpy_path_and_hf_force_torque(big, theta):
+    surr = _surrogates(big=big, theta=theta)
     compiled, numpy_path = KrigingAeroModel(surr), KrigingAeroModel(surr, kernel="numpy")
     assert (compiled.kernel, numpy_path.kernel) == ("compiled", "numpy")
     v, w, dl = _states()
+    if theta[0] < 0.1:
+        # a few states far outside the data (near-zero airspeed: huge rate features) mixed
+        # in: they take the general exponential, the rest the series, in one call
+        v[:5] = [1e-3, 0.0, 1e-3]
+        bound = compiled._w_max @ np.abs(
+            (compiled.features_rows(v.T, w.T, dl.T)[0] - compiled._off[0][:, None])
+            / compiled._scale[0][:, None])
+        assert np.all(bound[:, :5] > kriging_kernel._SMALL)
+        assert np.all(bound[:, 5:] <= kriging_kernel._SMALL)
     f_c, t_c = compiled.force_torque(v, w, dl)
     f_n, t_n = numpy_path.force_torque(v, w, dl)
     f_r, t_r = hf_force_torque(surr, v, w, dl)
@@ -126,3 +142,15 @@ def test_emulator_flies_the_same_flights_with_either_kernel():
     np.testing.assert_array_equal(res["compiled"].crash_time, res["numpy"].crash_time)
     np.testing.assert_allclose(res["compiled"].xi[0], res["numpy"].xi[0], rtol=1e-9,
                                atol=1e-9)
+
+
+def test_non_finite_states_give_non_finite_sums():
+    # a diverged flight must stay visibly diverged (the emulator's non-finite crash test)
+    surr = _surrogates(theta=(1e-3, 2e-2))
+    model = KrigingAeroModel(surr)
+    feat = np.zeros((8, 6))
+    feat[2, 1], feat[5, 3], feat[0, 5] = np.nan, np.inf, np.nan
+    y = model.coefficients_rows(feat)
+    assert np.all(np.isfinite(y[:, [0, 2, 4]]))
+    assert np.all(np.isnan(y[:, [1, 5]]))
+    assert not np.any(np.isfinite(y[:, 3]))
