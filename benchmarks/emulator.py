@@ -23,7 +23,7 @@ well.
 
 ``--hf`` also measures the HF emulator the way a design evaluation flies it,
 side by side with the previous path in the same run: the reference path sums the
-kriging surrogates with NumPy's passes (``KrigingAeroModel(kernel="numpy")``, what
+kriging surrogates with NumPy's passes (``EmulatorSettings(kriging_kernel="numpy")``, what
 every evaluation flew before the compiled kernel), the new path the default
 compiled kernel (:mod:`~daimyo_mdao.components.aero.kriging_kernel`). Both fly
 the same flights; the physics check flies 128 flights (4 missions x 8 samples x 4
@@ -122,7 +122,7 @@ def hf_comparison(n_samples, n_gain_sets):
     """HF emulator: the NumPy reference path against the compiled kernel (module notes)."""
     from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
 
-    paths = {"reference": "numpy", "new": "auto"}
+    paths = {"reference": EmulatorSettings(kriging_kernel="numpy"), "new": EmulatorSettings()}
     out = {"reference_path": "kriging sums in NumPy passes",
            "new_path": "kriging sums in the compiled kernel"}
     checks = []
@@ -130,8 +130,8 @@ def hf_comparison(n_samples, n_gain_sets):
         print(f"[HF] {name}: AVL surrogates and references ...")
         aero, geo, coeffs, refs = _hf_design(name)
         ctrl = CascadedController(coeffs, **trim_kwargs(aero))
-        ems = {k: Emulator(KrigingAeroModel(aero.surrogates, kernel=v),
-                           Airframe.from_geometry(geo), ctrl, Disturbances())
+        ems = {k: Emulator(KrigingAeroModel(aero.surrogates, kernel=v.kriging_kernel),
+                           Airframe.from_geometry(geo), ctrl, Disturbances(), settings=v)
                for k, v in paths.items()}
         out["kernel_new"] = ems["new"].aero.kernel
         if name == "baseline":

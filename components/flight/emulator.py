@@ -550,7 +550,8 @@ def build_emulator(coefficients: Any, airframe: Airframe, surrogates: Any | None
     from daimyo_mdao.components.flight.controller import CascadedController, trim_kwargs
 
     settings = EmulatorSettings() if settings is None else settings
-    aero = LFAeroModel(coefficients) if surrogates is None else KrigingAeroModel(surrogates)
+    aero = (LFAeroModel(coefficients) if surrogates is None
+            else KrigingAeroModel(surrogates, kernel=settings.kriging_kernel))
     ctrl = CascadedController(coefficients, dt=settings.dt, settings=controller_settings,
                               limits=settings.limits,
                               **(trim_kwargs(trim) if trim is not None else {}))

@@ -304,6 +304,11 @@ class EmulatorSettings:
         leaves the process's setting). The kriging's products are small; a
         multi-threaded OpenBLAS costs several times the CPU time per flight-step
         (``benchmarks/emulator.py --hf`` prints both).
+    kriging_kernel : {"auto", "compiled", "numpy"}
+        How the HF surrogates' kriging sums are evaluated
+        (:class:`~daimyo_mdao.components.aero.kriging_model.KrigingAeroModel`): the
+        compiled kernel where it applies (``"auto"``), or NumPy's passes, the path
+        every evaluation flew before the kernel (the same numbers to about 1e-8).
     """
 
     control_rate: float = 100.0
@@ -311,6 +316,7 @@ class EmulatorSettings:
     hold: str = "foh"
     limits: ActuatorLimits = PAPER_LIMITS
     blas_threads: int | None = 1
+    kriging_kernel: str = "auto"
 
     def __post_init__(self):
         """Validate."""
@@ -322,6 +328,9 @@ class EmulatorSettings:
             raise BadInputError("EmulatorSettings.hold must be 'foh' or 'zoh'")
         if self.blas_threads is not None and int(self.blas_threads) < 1:
             raise BadInputError("EmulatorSettings.blas_threads must be None or >= 1")
+        if self.kriging_kernel not in ("auto", "compiled", "numpy"):
+            raise BadInputError("EmulatorSettings.kriging_kernel must be 'auto', 'compiled' "
+                                "or 'numpy'")
 
     @property
     def dt(self) -> float:

@@ -154,3 +154,20 @@ def test_non_finite_states_give_non_finite_sums():
     assert np.all(np.isfinite(y[:, [0, 2, 4]]))
     assert np.all(np.isnan(y[:, [1, 5]]))
     assert not np.any(np.isfinite(y[:, 3]))
+
+
+def test_emulator_settings_choose_the_kernel():
+    from daimyo_mdao.components.flight.disturbances import Disturbances
+    from daimyo_mdao.components.flight.emulator import build_emulator
+    from daimyo_mdao.components.flight.emulator_types import Airframe, EmulatorSettings
+    from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
+    from daimyo_mdao.errors import BadInputError
+
+    c = LFCoefficients.from_paper("baseline")
+    surr = _surrogates(theta=(1e-3, 2e-2))
+    for choice, expect in (("auto", "compiled"), ("numpy", "numpy"), ("compiled", "compiled")):
+        em = build_emulator(c, Airframe.from_lf(c), surr, None, Disturbances.none(),
+                            EmulatorSettings(kriging_kernel=choice))
+        assert em.aero.kernel == expect
+    with pytest.raises(BadInputError, match="kriging_kernel"):
+        EmulatorSettings(kriging_kernel="gpu")
