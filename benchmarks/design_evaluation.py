@@ -4,9 +4,12 @@ Evaluates the baseline and a few Sobol designs of the design space through the
 whole inner loop (``run_model`` of the assembled problem, i.e. exactly what
 the outer BO does per design) for a budget (default: ``paper``), timing every
 top-level block, and extrapolates the whole run: (DoE + iterations) designs,
-serial and on two ranks.
+serial and on two ranks. ``--kernels numpy auto`` times the same designs once per
+kriging kernel of the emulator (``EmulatorSettings.kriging_kernel``: ``numpy`` is the
+path before the compiled kernel) in the same run and prints the ratio.
 
     python benchmarks/design_evaluation.py [--budget paper|quick|FILE] [--designs N]
+        [--kernels auto]
 """
 
 from __future__ import annotations
@@ -25,16 +28,21 @@ from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.daimyo_tailsitter import build_problem, set_design
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--budget", default="paper")
-    p.add_argument("--designs", type=int, default=4, help="designs timed (baseline + Sobol)")
-    args = p.parse_args()
-    budget = Budget.named(args.budget)
-    warnings.simplefilter("ignore")
-    prob = build_problem(budget, seed=0, verbose=False)
-    prob.setup()
-    prob.final_setup()
+def time_designs(budget: Budget, designs: list[dict], kernel: str) -> list[float]:
+    """Evaluate the designs with one kriging kernel; print the block shares; return times."""
+    import dataclasses
+
+    from daimyo_mdao.problems import evaluation
+
+    original = evaluation.emulator_settings
+    evaluation.emulator_settings = lambda problem: dataclasses.replace(
+        original(problem), kriging_kernel=kernel)
+    try:
+        prob = build_problem(budget, seed=0, verbose=False)
+        prob.setup()
+        prob.final_setup()
+    finally:
+        evaluation.emulator_settings = original
     times: dict[str, list[float]] = defaultdict(list)
     current: dict[str, float] = {}
     for sub in prob.model.system_iter(recurse=False):
@@ -50,13 +58,9 @@ def main() -> None:
                 current[name] = current.get(name, 0.0) + time.perf_counter() - t0
 
         sub._solve_nonlinear = timed
-    lo = np.array([DESIGN_VARIABLES[n].lower for n in DESIGN_VARIABLE_NAMES])
-    hi = np.array([DESIGN_VARIABLES[n].upper for n in DESIGN_VARIABLE_NAMES])
-    sobol = qmc.Sobol(len(lo), seed=0).random(max(args.designs - 1, 1))
-    designs = [preset_design("baseline")] + [
-        dict(zip(DESIGN_VARIABLE_NAMES, lo + u * (hi - lo))) for u in sobol]
     totals, ok = [], []
-    for k, d in enumerate(designs[: args.designs]):
+    print(f"kriging kernel {kernel}:")
+    for k, d in enumerate(designs):
         current.clear()
         set_design(prob, d)
         t0 = time.perf_counter()
@@ -73,15 +77,44 @@ def main() -> None:
             times[name].append(t)
         print(f"design {k}: {total:7.1f} s  {status}")
     mean = float(np.mean(totals))
-    print(f"\nbudget {budget.name}: mean time per design evaluation {mean:.1f} s "
-          f"({sum(ok)} of {len(ok)} flew)")
+    print(f"\nbudget {budget.name}, kernel {kernel}: mean time per design evaluation "
+          f"{mean:.1f} s ({sum(ok)} of {len(ok)} flew)")
     print(f"{'block':<14} {'mean [s]':>9} {'share':>7}")
     grand = sum(sum(v) for v in times.values())
     for name, vals in sorted(times.items(), key=lambda kv: -sum(kv[1])):
         print(f"{name:<14} {np.mean(vals):9.2f} {sum(vals) / grand:7.1%}")
-    n = budget.n_initial + budget.max_iterations
-    print(f"\nwhole run: {n} designs x {mean:.1f} s = {n * mean / 3600:.2f} h serial, "
-          f"{n * mean / 3600 / 2:.2f} h on two ranks (ideal); goal 2 h")
+    # serially an iteration proposes batch_size designs; on two MPI ranks it proposes
+    # one per rank, evaluated side by side, and the DoE is shared between the ranks
+    n_serial = budget.n_initial + budget.max_iterations * budget.batch_size
+    rounds = -(-budget.n_initial // 2) + budget.max_iterations
+    print(f"whole run: {n_serial} designs x {mean:.1f} s = {n_serial * mean / 3600:.2f} h "
+          f"serial; on two ranks {budget.n_initial + 2 * budget.max_iterations} designs in "
+          f"{rounds} rounds = {rounds * mean / 3600:.2f} h (ideal: no waiting for the slower "
+          f"rank, no BO planning time)\n")
+    return totals
+
+
+def main() -> None:
+    """Run the benchmark (see the module notes)."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--budget", default="paper")
+    p.add_argument("--designs", type=int, default=4, help="designs timed (baseline + Sobol)")
+    p.add_argument("--kernels", nargs="+", default=["auto"], choices=["auto", "numpy"],
+                   help="kriging kernels to time, in this order, on the same designs")
+    args = p.parse_args()
+    budget = Budget.named(args.budget)
+    warnings.simplefilter("ignore")
+    lo = np.array([DESIGN_VARIABLES[n].lower for n in DESIGN_VARIABLE_NAMES])
+    hi = np.array([DESIGN_VARIABLES[n].upper for n in DESIGN_VARIABLE_NAMES])
+    sobol = qmc.Sobol(len(lo), seed=0).random(max(args.designs - 1, 1))
+    designs = [preset_design("baseline")] + [
+        dict(zip(DESIGN_VARIABLE_NAMES, lo + u * (hi - lo))) for u in sobol]
+    designs = designs[: args.designs]
+    means = {k: float(np.mean(time_designs(budget, designs, k))) for k in args.kernels}
+    if len(means) > 1:
+        base = means[args.kernels[0]]
+        for k, m in list(means.items())[1:]:
+            print(f"RATIO {args.kernels[0]} / {k} = {base / m:.2f}x (mean time per design)")
 
 
 if __name__ == "__main__":

@@ -6,12 +6,15 @@ prop wash (references, controller model and flown slipstream), then once more wi
 flown slipstream weakened to ``--low-kappa`` times the model's (the low end of the kappa
 scatter). A second block does the same for the landing that ends near hover
 (:func:`~daimyo_mdao.problems.prop_wash_study.hover_landing`), where the paper's model
-has no elevon authority left. Printed per run: RMS attitude error over the last second
-and over the landing [deg], time on the elevon limits [s], final position error [m],
-end speed [m/s].
+has no elevon authority left. ``--end-speeds`` adds landings whose end speed per axis is
+pinned near each given value (``hover_landing(s - 0.05, s + 0.05)``): between the
+standard landing's 5 m/s and the hover-end landing. Printed per run: RMS attitude error
+over the last second and over the landing [deg], time on the elevon limits [s], final
+position error [m], end speed [m/s].
 
     python benchmarks/prop_wash.py [--designs baseline design1] [--gains tuned]
-        [--low-kappa 0.5] [--figure docs/figures/landing_prop_wash.png] [--json FILE]
+        [--low-kappa 0.5] [--no-hover] [--end-speeds 1 2 3]
+        [--figure docs/figures/landing_prop_wash.png] [--json FILE]
 """
 
 from __future__ import annotations
@@ -70,6 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--low-kappa", type=float, default=0.5,
                    help="flown slipstream over the model's in the sensitivity run")
     p.add_argument("--no-hover", action="store_true", help="skip the hover-end landing")
+    p.add_argument("--end-speeds", type=float, nargs="*", default=[],
+                   help="landings ending near these speeds per axis [m/s] (> 0.05)")
     p.add_argument("--figure", type=Path, default=FIGURE)
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
@@ -84,6 +89,11 @@ def main(argv: list[str] | None = None) -> int:
     missions = [("landing", MISSIONS["landing"])]
     if not args.no_hover:
         missions.append(("hover-end landing", hover_landing()))
+    for v in args.end_speeds:
+        if not v > 0.05:
+            p.error("--end-speeds must be above 0.05 m/s")
+        missions.append((f"landing ending at {v:g} m/s per axis",
+                         hover_landing(v - 0.05, v + 0.05)))
     record: dict[str, Any] = {}
     print(f"landing without disturbances, gains {args.gains}; low kappa: flown slipstream x "
           f"{args.low_kappa}")

@@ -56,6 +56,22 @@ _FASTMATH = {"contract"}
 #: Largest |s| of the exponent's cross term ``s = w2 . x`` the short series takes.
 _SMALL = 0.2
 
+
+def _jit(**options):
+    """``numba.njit`` with the on-disk cache where a cache folder is writable.
+
+    Numba keeps compiled kernels next to the source or in the user's cache folder; where
+    neither can be written (a read-only installation without a home folder) it refuses
+    ``cache=True`` at import, and the kernel is then compiled once per process instead.
+    """
+    def decorate(func):
+        try:
+            return njit(cache=True, **options)(func)
+        except RuntimeError:               # "cannot cache function ...: no locator available"
+            return njit(cache=False, **options)(func)
+    return decorate
+
+
 if AVAILABLE:
     @intrinsic
     def _bits_to_float(typingctx, bits):
@@ -67,7 +83,7 @@ if AVAILABLE:
 
         return sig, codegen
 
-    @njit(fastmath=_FASTMATH, inline="always", cache=True)
+    @_jit(fastmath=_FASTMATH, inline="always")
     def _exp_neg(x: float) -> float:
         if x < -700.0:                                         # NaN passes through
             x = -700.0
@@ -85,12 +101,12 @@ if AVAILABLE:
         k = np.int32(kf)
         return p * _bits_to_float(np.int64(1023 - k) << 52)
 
-    @njit(fastmath=_FASTMATH, cache=True)
+    @_jit(fastmath=_FASTMATH)
     def _exp_array(x: np.ndarray, out: np.ndarray) -> None:
         for j in range(x.size):
             out[j] = _exp_neg(x[j])
 
-    @njit(fastmath=_FASTMATH, inline="always", cache=True)
+    @_jit(fastmath=_FASTMATH, inline="always")
     def _exp_small(s: float) -> float:
         # e^s for |s| <= _SMALL: Taylor to degree 11 (truncation below 1e-17 relative)
         p = 1.0 / 39916800.0
@@ -106,7 +122,7 @@ if AVAILABLE:
         p = p * s + 1.0
         return p * s + 1.0
 
-    @njit(fastmath=_FASTMATH, cache=True)
+    @_jit(fastmath=_FASTMATH)
     def _kriging_sums(xn, w2, c2, theta, gamma, gamma_c, w_max, out):
         k, nt = c2.shape
         n = xn.shape[1]
