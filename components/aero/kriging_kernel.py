@@ -1,31 +1,41 @@
-"""Compiled kernel of the HF kriging mean: one fused loop, vectorised exponential.
+"""Compiled kernel of the HF kriging mean: one fused loop, vectorised exponentials.
 
 :class:`~daimyo_mdao.components.aero.kriging_model.KrigingAeroModel` spends most of
-an HF flight's time in ``sum_i gamma_i exp(2 w_i . x - a(x) - c_i)`` over the
-training points ``i`` of the six coefficient models. NumPy evaluates it in passes
-(a matrix product, three elementwise passes, ``exp``, a second product) through an
-``n_train x n`` array, and its float64 ``exp`` is vectorised only with AVX-512; on
-AVX2 processors it runs one number at a time. This kernel, compiled by Numba for
-the host processor, fuses the passes into one loop over the flights per training
-point, with the exponential inlined as arithmetic the compiler vectorises:
+an HF flight's time in ``sum_i gamma_i exp(s_i(x) - a(x) - c_i)`` over the training
+points ``i`` of the six coefficient models, with the squared distance expanded:
+``s_i = 2 sum_d theta_d x_d x_id``, ``a = sum_d theta_d x_d^2``,
+``c_i = sum_d theta_d x_id^2``. NumPy evaluates it in passes (a matrix product,
+three elementwise passes, ``exp``, a second product) through an ``n_train x n``
+array, and its float64 ``exp`` is vectorised only with AVX-512; on AVX2 processors
+it runs one number at a time. This kernel, compiled by Numba for the host
+processor, fuses the passes into one loop over the flights per training point.
 
-* Cody-Waite reduction ``x = k ln 2 + r``, ``|r| <= ln 2 / 2`` (``k`` rounded with
-  the ``1.5 * 2^52`` trick, ``ln 2`` split in two parts so ``r`` is exact);
-* the Taylor polynomial of ``e^r`` to degree 13 (truncation below 2e-16 on that
-  interval), evaluated by Estrin's scheme;
-* ``2^-k`` built in the exponent bits.
+* **Short series.** The AVL surrogates have long correlation lengths (small
+  ``theta`` in normalised features), so ``|s_i|`` stays small. Where a bound on
+  it (``sum_d max_i |2 theta_d x_id| |x_d|``) is at most 0.2, each term is
+  ``e^-a (gamma_i e^-c_i) e^s_i``: ``gamma_i e^-c_i`` is precomputed, ``e^-a`` is
+  one exponential per state, and ``e^s`` is its Taylor series to degree 11
+  (truncation below 1e-17 relative).
+* **General exponential** for the other states (far outside the training data,
+  e.g. rate features at near-zero airspeed), inlined as arithmetic the compiler
+  vectorises: Cody-Waite reduction ``x = k ln 2 + r``, ``|r| <= ln 2 / 2`` (``k``
+  rounded with the ``1.5 * 2^52`` trick, ``ln 2`` split in two parts so ``r`` is
+  exact), the Taylor polynomial of ``e^r`` to degree 13 by Estrin's scheme, and
+  ``2^-k`` built in the exponent bits. Below -700 the argument is clamped
+  (``e^-700 = 1e-304``: the term vanishes against the others).
 
-The arguments are squared distances (``x <= 0``); below -700 the argument is
-clamped (``e^-700 = 1e-304``: the term vanishes against the others). Against
-``numpy.exp`` the relative error is at most a few units in the last place, which
-the kriging's own cancellation between large weights ``gamma_i`` dwarfs: the
+Against ``numpy.exp`` the exponentials are within a few units in the last place,
+which the kriging's own cancellation between large weights ``gamma_i`` of both signs
+(for coefficients of order 1) dwarfs: the
 coefficients agree with the NumPy path to about 1e-8 relative
 (``tests/components/test_kriging_kernel.py``); ``benchmarks/emulator.py --hf``
-compares the flights of both paths and their speed.
+compares the flights of both paths and their speed. NaN and infinity propagate as
+in NumPy, so a diverged flight stays visibly diverged.
 
 Numba is a declared dependency; without it (or for surrogates the kernel does not
-cover) :class:`KrigingAeroModel` keeps the NumPy path, which gives the same numbers.
+cover) :class:`KrigingAeroModel` keeps the NumPy path.
 """
+
 
 from __future__ import annotations
 
