@@ -139,7 +139,8 @@ if AVAILABLE:
         x0, x1, x2, x3 = xn[0], xn[1], xn[2], xn[3]
         x4, x5, x6, x7 = xn[4], xn[5], xn[6], xn[7]
         a = np.empty(n)
-        bound = np.empty(n)
+        far = np.empty(n, dtype=np.bool_)
+        xs = np.empty((8, n))              # the features the series loop sees
         for m in range(k):
             t = theta[m]
             wm = w_max[m]
@@ -149,30 +150,45 @@ if AVAILABLE:
                         + t[2] * x2[j] * x2[j] + t[3] * x3[j] * x3[j]
                         + t[4] * x4[j] * x4[j] + t[5] * x5[j] * x5[j]
                         + t[6] * x6[j] * x6[j] + t[7] * x7[j] * x7[j])
-                bound[j] = (wm[0] * abs(x0[j]) + wm[1] * abs(x1[j]) + wm[2] * abs(x2[j])
-                            + wm[3] * abs(x3[j]) + wm[4] * abs(x4[j]) + wm[5] * abs(x5[j])
-                            + wm[6] * abs(x6[j]) + wm[7] * abs(x7[j]))
+                bound = (wm[0] * abs(x0[j]) + wm[1] * abs(x1[j]) + wm[2] * abs(x2[j])
+                         + wm[3] * abs(x3[j]) + wm[4] * abs(x4[j]) + wm[5] * abs(x5[j])
+                         + wm[6] * abs(x6[j]) + wm[7] * abs(x7[j]))
+                far[j] = not bound <= _SMALL           # NaN bounds count as far
+                for d in range(8):
+                    # a far flight enters the series loop at the origin (harmless, |s| = 0)
+                    # and is redone below with the general exponential
+                    xs[d, j] = 0.0 if far[j] else xn[d, j]
                 o[j] = 0.0
-            # every flight: e^(s - a - c) = e^-a (e^-c e^s) with e^s of the small s alone
-            for i in range(nt):
-                wi = w2[m, i]
-                w0, w1, w2_, w3 = wi[0], wi[1], wi[2], wi[3]
-                w4, w5, w6, w7 = wi[4], wi[5], wi[6], wi[7]
-                g = gamma_c[m, i]
+            y0, y1, y2, y3 = xs[0], xs[1], xs[2], xs[3]
+            y4, y5, y6, y7 = xs[4], xs[5], xs[6], xs[7]
+            # e^(s - a - c) = e^-a (gamma e^-c) e^s with the series of e^s, two training
+            # points per pass over the flights (each flight's features loaded once)
+            for i in range(0, nt - 1, 2):
+                u = w2[m, i]
+                v = w2[m, i + 1]
+                gu = gamma_c[m, i]
+                gv = gamma_c[m, i + 1]
                 for j in range(n):
-                    s = (((w0 * x0[j] + w1 * x1[j]) + (w2_ * x2[j] + w3 * x3[j]))
-                         + ((w4 * x4[j] + w5 * x5[j]) + (w6 * x6[j] + w7 * x7[j])))
-                    if s > _SMALL:                       # finite for the flights redone
-                        s = _SMALL                       # below; NaN passes through
-                    if s < -_SMALL:
-                        s = -_SMALL
-                    o[j] += g * _exp_small(s)
+                    z0, z1, z2, z3 = y0[j], y1[j], y2[j], y3[j]
+                    z4, z5, z6, z7 = y4[j], y5[j], y6[j], y7[j]
+                    su = (((u[0] * z0 + u[1] * z1) + (u[2] * z2 + u[3] * z3))
+                          + ((u[4] * z4 + u[5] * z5) + (u[6] * z6 + u[7] * z7)))
+                    sv = (((v[0] * z0 + v[1] * z1) + (v[2] * z2 + v[3] * z3))
+                          + ((v[4] * z4 + v[5] * z5) + (v[6] * z6 + v[7] * z7)))
+                    o[j] += gu * _exp_small(su) + gv * _exp_small(sv)
+            if nt % 2 == 1:
+                u = w2[m, nt - 1]
+                gu = gamma_c[m, nt - 1]
+                for j in range(n):
+                    su = (((u[0] * y0[j] + u[1] * y1[j]) + (u[2] * y2[j] + u[3] * y3[j]))
+                          + ((u[4] * y4[j] + u[5] * y5[j]) + (u[6] * y6[j] + u[7] * y7[j])))
+                    o[j] += gu * _exp_small(su)
             for j in range(n):
                 o[j] *= _exp_neg(-a[j])
             # flights whose |s| may exceed _SMALL (far outside the training data): the
             # general exponential of the whole exponent
             for j in range(n):
-                if not bound[j] <= _SMALL:
+                if far[j]:
                     acc = 0.0
                     for i in range(nt):
                         wi = w2[m, i]
