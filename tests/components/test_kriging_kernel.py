@@ -102,6 +102,17 @@ def test_compiled_kernel_gives_the_numpy_path_and_hf_force_torque(big, theta):
         assert np.abs(f_c - f_r).max() <= 10.0 * floor + 1e-300
 
 
+@pytest.mark.parametrize("n_train", [1, 2, 61])
+def test_series_loop_with_an_odd_number_of_training_points(n_train):
+    # the series loop takes two training points per pass; an odd count leaves one over
+    surr = _surrogates(theta=(1e-3, 2e-2), n_train=n_train)
+    v, w, dl = _states(40)
+    f_c, t_c = KrigingAeroModel(surr).force_torque(v, w, dl)
+    f_n, t_n = KrigingAeroModel(surr, kernel="numpy").force_torque(v, w, dl)
+    np.testing.assert_allclose(f_c, f_n, rtol=1e-11, atol=1e-11 * np.abs(f_n).max())
+    np.testing.assert_allclose(t_c, t_n, rtol=1e-11, atol=1e-11 * np.abs(t_n).max())
+
+
 def test_kernel_choice_and_its_errors():
     surr = _surrogates(shared=False)
     # six models with their own normalisations: "auto" keeps the NumPy path
