@@ -2,19 +2,24 @@
 
 Each design flies its landing deterministically (no disturbances, the given gains) in the
 reality emulator, once with the paper's model (``prop_wash = false``) and once with the
-prop wash (references, controller model and flown slipstream), then once more with the
-flown slipstream weakened to ``--low-kappa`` times the model's (the low end of the kappa
-scatter). A second block does the same for the landing that ends near hover
-(:func:`~daimyo_mdao.problems.prop_wash_study.hover_landing`), where the paper's model
-has no elevon authority left. ``--end-speeds`` adds landings whose end speed per axis is
-pinned near each given value (``hover_landing(s - 0.05, s + 0.05)``): between the
-standard landing's 5 m/s and the hover-end landing. Printed per run: RMS attitude error
-over the last second and over the landing [deg], time on the elevon limits [s], final
-position error [m], end speed [m/s].
+prop wash (references, controller model and flown slipstream). Two more flights use the
+prop-wash reference: the paper's vehicle and controller (no slipstream, ``kappa = K_muT =
+0``) flying it, which is the comparison without prop wash where the paper's model plans
+no landing at all, and the flown slipstream weakened to ``--low-kappa`` times the model's
+(the low end of the kappa scatter). A second block does the same for the landing that
+ends near hover (:func:`~daimyo_mdao.problems.prop_wash_study.hover_landing`), where the
+paper's model has no elevon authority left. ``--end-speeds`` adds landings whose end
+speed per axis is pinned near each given value (``hover_landing(s - 0.05, s + 0.05)``):
+between the standard landing's 5 m/s and the hover-end landing. ``--aero lf`` flies the
+low-fidelity model itself as the plant (no reality gap). Printed per run: RMS attitude
+error over the last second and over the landing [deg], time on the elevon limits [s],
+final position error [m], end speed [m/s]; and per reference the aerodynamic force gap
+between the two models (:func:`~daimyo_mdao.problems.prop_wash_study.force_gap`).
 
     python benchmarks/prop_wash.py [--designs baseline design1] [--gains tuned]
-        [--low-kappa 0.5] [--no-hover] [--end-speeds 1 2 3]
-        [--figure docs/figures/landing_prop_wash.png] [--json FILE]
+        [--low-kappa 0.5] [--no-hover] [--end-speeds 1 2 3] [--aero hf|lf]
+        [--figure docs/figures/landing_prop_wash.png]
+        [--hover-figure docs/figures/landing_hover_prop_wash.png] [--json FILE]
 """
 
 from __future__ import annotations
@@ -40,21 +45,30 @@ def _row(label: str, fig: Any, seconds: float) -> str:
             f"{fig.final_position_error:>8.2f} {fig.end_speed:>7.2f} {seconds:>6.1f}")
 
 
-def _case(design: dict, gains: dict, mission: Any, low_kappa: float, limit: float) -> dict:
+CASES = (("off", "prop wash off"), ("on", "prop wash on"),
+         ("paper_vehicle", "off, prop-wash reference"), ("low_kappa", "on, flown kappa x {k}"))
+
+
+def _case(design: dict, gains: dict, mission: Any, low_kappa: float, limit: float,
+          aero: str) -> dict:
     from daimyo_mdao.problems.emulator_check import StageFailure
     from daimyo_mdao.problems.problem_spec import ProblemSpec
     from daimyo_mdao.problems.prop_wash_study import fly_landing, landing_figures
 
     problem = ProblemSpec.paper().replace(missions=(mission,))
     out: dict[str, Any] = {}
-    for key, on, scale in (("off", False, 1.0), ("on", True, 1.0), ("low_kappa", True, None)):
+    for key, _ in CASES:
         t0 = time.perf_counter()
         try:
-            if scale is None:
-                models, res = fly_landing(design, gains, True, problem, kappa_scale=low_kappa,
-                                          models=out["on"]["models"])
+            if key in ("off", "on"):
+                models, res = fly_landing(design, gains, key == "on", problem, aero=aero)
             else:
-                models, res = fly_landing(design, gains, on, problem)
+                if out["on"]["models"] is None:
+                    raise KeyError("no prop-wash reference")
+                models, res = fly_landing(
+                    design, gains, True, problem, models=out["on"]["models"], aero=aero,
+                    kappa_scale=low_kappa if key == "low_kappa" else 1.0,
+                    vehicle_prop_wash=key == "low_kappa")
             fig = landing_figures(models, res, limit)
         except (StageFailure, KeyError) as exc:
             out[key] = {"figures": None, "error": str(exc)[:200], "models": None,
@@ -62,6 +76,21 @@ def _case(design: dict, gains: dict, mission: Any, low_kappa: float, limit: floa
             continue
         out[key] = {"figures": fig, "models": models, "result": res,
                     "seconds": time.perf_counter() - t0}
+    return out
+
+
+def _gaps(case: dict) -> dict:
+    """Return the aerodynamic force gap along each reference of a case (off and on)."""
+    from daimyo_mdao.problems.prop_wash_study import force_gap
+
+    out = {}
+    for key in ("off", "on"):
+        models = case[key]["models"]
+        if models is None:
+            continue
+        gap = force_gap(models)
+        out[key] = {"impulse": gap.impulse.tolist(), "delta_v": gap.delta_v.tolist(),
+                    "fx_lf_end": float(gap.fx_lf[-1]), "fx_hf_end": float(gap.fx_hf[-1])}
     return out
 
 
@@ -75,7 +104,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-hover", action="store_true", help="skip the hover-end landing")
     p.add_argument("--end-speeds", type=float, nargs="*", default=[],
                    help="landings ending near these speeds per axis [m/s] (> 0.05)")
+    p.add_argument("--aero", choices=("hf", "lf"), default="hf",
+                   help="flown plant: the reality emulator (hf) or the low-fidelity model "
+                        "itself (lf: no reality gap, elevon authority alone)")
     p.add_argument("--figure", type=Path, default=FIGURE)
+    p.add_argument("--hover-figure", type=Path,
+                   default=FIGURE.with_name("landing_hover_prop_wash.png"))
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
     warnings.filterwarnings("ignore")
@@ -104,14 +138,32 @@ def main(argv: list[str] | None = None) -> int:
         gains = (preset_gains(name if name in PRESETS else "baseline") if args.gains == "paper"
                  else load_gains(args.gains))
         for label, mission in missions:
-            case = _case(design, gains, mission, args.low_kappa, limit)
+            case = _case(design, gains, mission, args.low_kappa, limit, args.aero)
             print(f"{name}, {label}:")
-            for key, text in (("off", "prop wash off"), ("on", "prop wash on"),
-                              ("low_kappa", f"on, flown kappa x {args.low_kappa}")):
-                print(_row(text, case[key]["figures"], case[key]["seconds"]))
+            for key, text in CASES:
+                print(_row(text.format(k=args.low_kappa), case[key]["figures"],
+                           case[key]["seconds"]))
             record[f"{name}/{label}"] = {
                 k: (None if v["figures"] is None else v["figures"].to_dict()) for k, v in
                 case.items()}
+            gaps = _gaps(case)
+            record[f"{name}/{label}"]["force_gap"] = gaps
+            for key, gap in gaps.items():
+                print(f"  aero force gap, {key} reference: LF - emulator impulse "
+                      f"x {gap['impulse'][0]:+.2f} z {gap['impulse'][2]:+.2f} N s "
+                      f"(dv x {gap['delta_v'][0]:+.2f} z {gap['delta_v'][2]:+.2f} m/s); "
+                      f"chordwise force at the end LF {gap['fx_lf_end']:+.2f} N, "
+                      f"emulator {gap['fx_hf_end']:+.2f} N")
+            if (name == args.designs[0] and label == "hover-end landing"
+                    and args.hover_figure is not None):
+                runs = [(text, case[k]["models"], case[k]["result"])
+                        for k, text in (("on", "prop wash"),
+                                        ("paper_vehicle", "paper's vehicle, same reference"))
+                        if case[k]["result"] is not None]
+                path = plot_landings(runs, args.hover_figure, limit,
+                                     title=f"{name}: landing ending near hover, with and "
+                                           f"without the slipstream (gains {args.gains})")
+                print(f"  wrote {path}")
             if name == args.designs[0] and label == "landing" and args.figure is not None:
                 runs = [(f"prop wash {k}", case[k]["models"], case[k]["result"])
                         for k in ("off", "on") if case[k]["result"] is not None]

@@ -37,7 +37,8 @@ from daimyo_mdao.problems.emulator_check import DesignModels, design_models
 from daimyo_mdao.problems.evaluation import emulator_settings
 from daimyo_mdao.problems.problem_spec import ProblemSpec
 
-__all__ = ["LandingFigures", "fly_landing", "hover_landing", "landing_figures",
+__all__ = ["ForceGap", "LandingFigures", "fly_landing", "force_gap", "hover_landing",
+           "landing_figures",
            "plot_landings"]
 
 
@@ -100,6 +101,7 @@ def fly_landing(design: Mapping[str, float], gains: Mapping[str, float],
                 prop_wash: bool, problem: ProblemSpec | None = None,
                 budget: Budget | None = None, seed: int = 0, kappa_scale: float = 1.0,
                 models: DesignModels | None = None, mission: str = "landing",
+                vehicle_prop_wash: bool | None = None, aero: str = "hf",
                 ) -> tuple[DesignModels, FlightResult]:
     """Fly one design's landing without disturbances, with or without prop wash.
 
@@ -125,6 +127,19 @@ def fly_landing(design: Mapping[str, float], gains: Mapping[str, float],
         The design's blocks from an earlier call with the same switch (skips them).
     mission : str
         The mission flown (default ``landing``).
+    vehicle_prop_wash : bool, optional
+        Whether the controller's model and the flown vehicle have the slipstream
+        (default: ``prop_wash``). ``prop_wash=True, vehicle_prop_wash=False`` flies the
+        reference planned with prop wash with the paper's vehicle and controller
+        (``kappa = K_muT = 0``, no slipstream): the comparison without prop wash for a
+        landing that only the prop-wash model can plan (the hover-end landing). The
+        reference's attitude and thrust do not depend on the prop wash (the force
+        equation has no elevon term); only its elevons do, and the controller
+        recomputes those from its own model.
+    aero : {"hf", "lf"}
+        The flown plant: ``"hf"`` the reality emulator (AVL's kriging surrogates),
+        ``"lf"`` the low-fidelity model itself (no reality gap: what is left is
+        elevon authority alone).
 
     Returns
     -------
@@ -135,19 +150,31 @@ def fly_landing(design: Mapping[str, float], gains: Mapping[str, float],
     """
     from daimyo_mdao.components.flight.emulator_comp import slipstream_for
 
+    vehicle_prop_wash = prop_wash if vehicle_prop_wash is None else vehicle_prop_wash
+    if vehicle_prop_wash and not prop_wash:
+        raise ValueError("vehicle_prop_wash=True needs prop_wash=True (the model's kappa)")
+    if aero not in ("hf", "lf"):
+        raise ValueError(f"aero must be 'hf' or 'lf', got {aero!r}")
     problem = (ProblemSpec.paper() if problem is None else problem).with_prop_wash(prop_wash)
     problem = problem.with_missions([mission])
     budget = Budget.quick() if budget is None else budget
     if models is None:
         models = design_models(design, budget, seed, problem=problem)
-    wash = slipstream_for(models.coefficients, problem.prop_wash, "hf", models.aero.delta_star,
-                          models.aero.CL_delta, models.aero.surrogates.S)
+    coefficients = models.coefficients
+    if vehicle_prop_wash:
+        wash = slipstream_for(coefficients, problem.prop_wash, aero, models.aero.delta_star,
+                              models.aero.CL_delta, models.aero.surrogates.S)
+    else:
+        wash = None
+        coefficients = dataclasses.replace(coefficients, kappa=0.0, K_muT=0.0)
     if wash is not None and kappa_scale != 1.0:
         wash = dataclasses.replace(wash, kappa=wash.kappa * kappa_scale,
                                    K_muT=wash.K_muT * kappa_scale)
     airframe = dataclasses.replace(models.airframe, prop_wash=wash)
-    em = build_emulator(models.coefficients, airframe, models.aero.surrogates, models.aero,
-                        Disturbances.none(), emulator_settings(problem))
+    hf = aero == "hf"
+    em = build_emulator(coefficients, airframe, models.aero.surrogates if hf else None,
+                        models.aero if hf else None, Disturbances.none(),
+                        emulator_settings(problem))
     res = em.fly(models.references, gains_array(dict(gains)), 1, seed, record=True,
                  mission_ids=problem.mission_ids)
     return models, res
@@ -193,6 +220,72 @@ def landing_figures(models: DesignModels, result: FlightResult, elevon_limit: fl
         final_position_error=float(np.linalg.norm(xi[end, 0:3] - np.asarray(ref.xi)[-1, 0:3])),
         end_speed=float(np.linalg.norm(xi[end, 6:9])),
         duration=float(ref.T))
+
+
+@dataclass(frozen=True)
+class ForceGap:
+    """The two models' aerodynamic forces along one reference (SI, global frame).
+
+    Attributes
+    ----------
+    impulse : ndarray
+        ``(3,)`` integral over the reference of the low-fidelity model's aerodynamic
+        force minus the reality emulator's (AVL's kriging surrogates), global frame
+        [N s]. Negative x: the low-fidelity model decelerates the vehicle more.
+    delta_v : ndarray
+        ``impulse / m``: the speed the vehicle would miss by the end if nothing but
+        the aerodynamics differed [m/s].
+    t, alpha, fx_lf, fx_hf : ndarray
+        Along the reference: time [s], body angle of attack ``atan2(v_z, v_x)``
+        [rad] and the body-x (chordwise) aerodynamic force of each model [N].
+    """
+
+    impulse: np.ndarray
+    delta_v: np.ndarray
+    t: np.ndarray
+    alpha: np.ndarray
+    fx_lf: np.ndarray
+    fx_hf: np.ndarray
+
+
+def force_gap(models: DesignModels, mission: str = "landing") -> ForceGap:
+    """Compare the two models' aerodynamic forces along a reference (no wind, no control).
+
+    Both models are evaluated at the reference's states and inputs: the low-fidelity
+    phi-theory model the trajectory was planned with, and the reality emulator's
+    kriging surrogates of AVL at the reference's elevons plus the trim ``delta_star``
+    (the controller's constant trim; its schedule is left out). This is the reality
+    gap the flown vehicle meets before any feedback: where it is large the controller
+    has to correct the trajectory with the attitude, and the attitude error grows
+    whatever the elevons' authority.
+
+    Parameters
+    ----------
+    models : DesignModels
+        One design's blocks (:func:`fly_landing`'s first return value).
+    mission : str
+        The mission whose reference is compared.
+
+    Returns
+    -------
+    ForceGap
+    """
+    from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
+    from daimyo_mdao.components.flight.plant import LFAeroModel
+
+    ref = models.references[_mission_index(models, mission)]
+    t, xi, u = np.asarray(ref.t), np.asarray(ref.xi), np.asarray(ref.u)
+    R = euler_to_rotation(xi[:, 3], xi[:, 4], xi[:, 5])                  # (3, 3, n)
+    v_local = np.einsum("jin,nj->ni", R, xi[:, 6:9])
+    omega = xi[:, 9:12]
+    f_lf, _ = LFAeroModel(models.coefficients).force_torque(v_local, omega, u[:, 2:4])
+    f_hf, _ = KrigingAeroModel(models.aero.surrogates).force_torque(
+        v_local, omega, u[:, 2:4] + float(models.aero.delta_star))
+    gap = np.einsum("ijn,nj->ni", R, f_lf - f_hf)
+    impulse = np.sum(0.5 * (gap[1:] + gap[:-1]) * np.diff(t)[:, None], axis=0)
+    return ForceGap(impulse=impulse, delta_v=impulse / float(models.coefficients.m), t=t,
+                    alpha=np.arctan2(v_local[:, 2], v_local[:, 0]), fx_lf=f_lf[:, 0],
+                    fx_hf=f_hf[:, 0])
 
 
 def plot_landings(runs: Sequence[tuple[str, DesignModels, FlightResult]], path: str | Path,

@@ -43,3 +43,59 @@ def test_standard_landing_prop_wash_does_not_degrade_tracking():
     assert figs[True].rms_attitude_error_last <= figs[False].rms_attitude_error_last * 1.02
     assert figs[True].elevon_limit_time <= figs[False].elevon_limit_time
     assert math.degrees(figs[True].rms_attitude_error_last) < 10.0
+
+
+def test_fly_landing_rejects_a_slipstream_without_its_model():
+    # checked before any block runs: the flown slipstream needs the model's kappa
+    with pytest.raises(ValueError, match="needs prop_wash=True"):
+        fly_landing(preset_design("baseline"), GAINS, False, vehicle_prop_wash=True)
+    with pytest.raises(ValueError, match="aero must be"):
+        fly_landing(preset_design("baseline"), GAINS, True, aero="vlm")
+
+
+@pytest.fixture(scope="module")
+def hover_models():
+    problem = ProblemSpec.paper().replace(missions=(hover_landing(),))
+    models, _ = fly_landing(preset_design("baseline"), GAINS, True, problem, aero="lf")
+    return problem, models
+
+
+@pytest.mark.slow
+def test_paper_vehicle_saturates_on_the_hover_end_landing(hover_models):
+    # The same prop-wash reference flown on the low-fidelity plant (no reality gap):
+    # with the slipstream the plant is the controller's model and tracks it exactly;
+    # the paper's vehicle and controller (kappa = K_muT = 0) run their elevons onto the
+    # limit near hover, and a slipstream at half the model's kappa lies in between.
+    problem, models = hover_models
+    figs = {}
+    for key, kw in (("on", {}), ("paper", {"vehicle_prop_wash": False}),
+                    ("half", {"kappa_scale": 0.5})):
+        m, res = fly_landing(preset_design("baseline"), GAINS, True, problem, models=models,
+                             aero="lf", **kw)
+        figs[key] = landing_figures(m, res, PAPER_LIMITS.elevon)
+    assert all(f.success for f in figs.values())
+    assert figs["on"].elevon_limit_time == 0.0
+    assert math.degrees(figs["on"].rms_attitude_error_last) < 0.05
+    assert figs["paper"].elevon_limit_time > 0.2
+    assert figs["paper"].rms_attitude_error_last > 2.0 * figs["half"].rms_attitude_error_last
+    assert figs["half"].rms_attitude_error_last > figs["on"].rms_attitude_error_last
+    assert figs["half"].elevon_limit_time < figs["paper"].elevon_limit_time
+
+
+@pytest.mark.slow
+def test_landing_force_gap_is_the_attached_flow_chordwise_force(hover_models):
+    # Along the hover-end landing the reality emulator's AVL aerodynamics push the
+    # vehicle forward along the chord (attached flow keeps the leading-edge suction at
+    # high angle of attack) where the phi-theory model has drag: the low-fidelity
+    # model decelerates the vehicle by several m/s more than the emulator does.
+    from daimyo_mdao.problems.prop_wash_study import force_gap
+
+    _, models = hover_models
+    gap = force_gap(models)
+    assert gap.delta_v[0] < -3.0
+    np.testing.assert_allclose(gap.delta_v, gap.impulse / models.coefficients.m)
+    # between 20 and 60 deg (the pitch-up at 4 to 11 m/s; beyond it the speed fades)
+    high = (np.abs(gap.alpha) > np.radians(20.0)) & (np.abs(gap.alpha) < np.radians(60.0))
+    assert np.count_nonzero(high) >= 5
+    assert np.all(gap.fx_lf[high] <= 0.0)
+    assert np.all(gap.fx_hf[high] > gap.fx_lf[high] + 1.0)
