@@ -11,13 +11,15 @@ ends near hover (:func:`~daimyo_mdao.problems.prop_wash_study.hover_landing`), w
 paper's model has no elevon authority left. ``--end-speeds`` adds landings whose end
 speed per axis is pinned near each given value (``hover_landing(s - 0.05, s + 0.05)``):
 between the standard landing's 5 m/s and the hover-end landing. ``--aero lf`` flies the
-low-fidelity model itself as the plant (no reality gap). Printed per run: RMS attitude
-error over the last second and over the landing [deg], time on the elevon limits [s],
-final position error [m], end speed [m/s]; and per reference the aerodynamic force gap
-between the two models (:func:`~daimyo_mdao.problems.prop_wash_study.force_gap`).
+low-fidelity model itself as the plant (no reality gap), ``--aero hf-model-force`` the
+emulator with the model's aerodynamic force (AVL's moments: the force gap removed).
+Printed per run: RMS attitude error over the last second and over the landing [deg], time
+on the elevon limits [s], final position error [m], end speed [m/s]; and per reference
+the aerodynamic force gap between the two models
+(:func:`~daimyo_mdao.problems.prop_wash_study.force_gap`).
 
     python benchmarks/prop_wash.py [--designs baseline design1] [--gains tuned]
-        [--low-kappa 0.5] [--no-hover] [--end-speeds 1 2 3] [--aero hf|lf]
+        [--low-kappa 0.5] [--no-hover] [--end-speeds 1 2 3] [--aero hf|lf|hf-model-force]
         [--figure docs/figures/landing_prop_wash.png]
         [--hover-figure docs/figures/landing_hover_prop_wash.png] [--json FILE]
 """
@@ -32,6 +34,8 @@ import time
 import warnings
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 FIGURE = Path(__file__).resolve().parents[1] / "docs" / "figures" / "landing_prop_wash.png"
 
@@ -90,6 +94,9 @@ def _gaps(case: dict) -> dict:
             continue
         gap = force_gap(models)
         out[key] = {"impulse": gap.impulse.tolist(), "delta_v": gap.delta_v.tolist(),
+                    "impulse_below_20deg": gap.impulse_where(
+                        np.abs(gap.alpha) < np.radians(20.0)).tolist(),
+                    "fx_lf_start": float(gap.fx_lf[0]), "fx_hf_start": float(gap.fx_hf[0]),
                     "fx_lf_end": float(gap.fx_lf[-1]), "fx_hf_end": float(gap.fx_hf[-1])}
     return out
 
@@ -104,9 +111,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-hover", action="store_true", help="skip the hover-end landing")
     p.add_argument("--end-speeds", type=float, nargs="*", default=[],
                    help="landings ending near these speeds per axis [m/s] (> 0.05)")
-    p.add_argument("--aero", choices=("hf", "lf"), default="hf",
-                   help="flown plant: the reality emulator (hf) or the low-fidelity model "
-                        "itself (lf: no reality gap, elevon authority alone)")
+    p.add_argument("--aero", choices=("hf", "lf", "hf-model-force"), default="hf",
+                   help="flown plant: the reality emulator (hf), the low-fidelity model "
+                        "itself (lf: no reality gap, elevon authority alone) or the "
+                        "emulator with the model's aerodynamic force (hf-model-force: "
+                        "AVL's moments, the force gap removed)")
     p.add_argument("--figure", type=Path, default=FIGURE)
     p.add_argument("--hover-figure", type=Path,
                    default=FIGURE.with_name("landing_hover_prop_wash.png"))
@@ -151,9 +160,11 @@ def main(argv: list[str] | None = None) -> int:
             for key, gap in gaps.items():
                 print(f"  aero force gap, {key} reference: LF - emulator impulse "
                       f"x {gap['impulse'][0]:+.2f} z {gap['impulse'][2]:+.2f} N s "
+                      f"(x below 20 deg of angle of attack {gap['impulse_below_20deg'][0]:+.2f}) "
                       f"(dv x {gap['delta_v'][0]:+.2f} z {gap['delta_v'][2]:+.2f} m/s); "
-                      f"chordwise force at the end LF {gap['fx_lf_end']:+.2f} N, "
-                      f"emulator {gap['fx_hf_end']:+.2f} N")
+                      f"chordwise force LF / emulator at the start "
+                      f"{gap['fx_lf_start']:+.2f} / {gap['fx_hf_start']:+.2f} N, at the end "
+                      f"{gap['fx_lf_end']:+.2f} / {gap['fx_hf_end']:+.2f} N")
             if (name == args.designs[0] and label == "hover-end landing"
                     and args.hover_figure is not None):
                 runs = [(text, case[k]["models"], case[k]["result"])

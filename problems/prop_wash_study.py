@@ -30,6 +30,7 @@ from daimyo_mdao.components.flight.controller import gains_array
 from daimyo_mdao.components.flight.disturbances import Disturbances
 from daimyo_mdao.components.flight.emulator import build_emulator
 from daimyo_mdao.components.flight.emulator_types import FlightResult
+from daimyo_mdao.components.flight.plant import LFAeroModel
 from daimyo_mdao.components.flight.reference_grid import ReferenceGrid
 from daimyo_mdao.components.trajectory.missions import MISSIONS, MissionSpec
 from daimyo_mdao.problems.budget import Budget
@@ -37,8 +38,8 @@ from daimyo_mdao.problems.emulator_check import DesignModels, design_models
 from daimyo_mdao.problems.evaluation import emulator_settings
 from daimyo_mdao.problems.problem_spec import ProblemSpec
 
-__all__ = ["ForceGap", "LandingFigures", "fly_landing", "force_gap", "hover_landing",
-           "landing_figures",
+__all__ = ["PLANTS", "ForceGap", "LandingFigures", "ModelForceAero", "fly_landing",
+           "force_gap", "hover_landing", "landing_figures",
            "plot_landings"]
 
 
@@ -97,6 +98,39 @@ def _mission_index(models: DesignModels, mission: str) -> int:
     return names.index(mission)
 
 
+#: The plants :func:`fly_landing` flies (its ``aero`` argument).
+PLANTS = ("hf", "lf", "hf-model-force")
+
+
+class ModelForceAero:
+    """The reality emulator's aerodynamics with the low-fidelity model's force.
+
+    AVL's moments (and so its trim, static margin and control derivatives) stay; the
+    aerodynamic force becomes the phi-theory model's ``(-K_D v_x |v|, 0, -K_L v_z |v|)``.
+    A diagnostic plant: flown with it, a landing shows what is left of the reality gap
+    once the two models agree on the force, which at high angle of attack they do not
+    (:func:`force_gap`).
+
+    Parameters
+    ----------
+    hf : AeroModel
+        The emulator's aerodynamic model (AVL's kriging surrogates).
+    lf : LFAeroModel
+        The design's low-fidelity aerodynamics.
+    """
+
+    def __init__(self, hf: Any, lf: Any):
+        self.hf = hf
+        self.lf = lf
+
+    def force_torque(self, v_local: np.ndarray, omega_local: np.ndarray,
+                     delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Force of the low-fidelity model, moment of the emulator (body frame)."""
+        _, tau = self.hf.force_torque(v_local, omega_local, delta)
+        force, _ = self.lf.force_torque(v_local, omega_local, delta)
+        return force, tau
+
+
 def fly_landing(design: Mapping[str, float], gains: Mapping[str, float],
                 prop_wash: bool, problem: ProblemSpec | None = None,
                 budget: Budget | None = None, seed: int = 0, kappa_scale: float = 1.0,
@@ -136,10 +170,13 @@ def fly_landing(design: Mapping[str, float], gains: Mapping[str, float],
         reference's attitude and thrust do not depend on the prop wash (the force
         equation has no elevon term); only its elevons do, and the controller
         recomputes those from its own model.
-    aero : {"hf", "lf"}
+    aero : {"hf", "lf", "hf-model-force"}
         The flown plant: ``"hf"`` the reality emulator (AVL's kriging surrogates),
         ``"lf"`` the low-fidelity model itself (no reality gap: what is left is
-        elevon authority alone).
+        elevon authority alone), ``"hf-model-force"`` the reality emulator with the
+        low-fidelity model's aerodynamic force in place of AVL's (AVL's moments, trim
+        and slipstream kept; :class:`ModelForceAero`): a diagnostic that removes the
+        reality gap of the force alone.
 
     Returns
     -------
@@ -153,17 +190,19 @@ def fly_landing(design: Mapping[str, float], gains: Mapping[str, float],
     vehicle_prop_wash = prop_wash if vehicle_prop_wash is None else vehicle_prop_wash
     if vehicle_prop_wash and not prop_wash:
         raise ValueError("vehicle_prop_wash=True needs prop_wash=True (the model's kappa)")
-    if aero not in ("hf", "lf"):
-        raise ValueError(f"aero must be 'hf' or 'lf', got {aero!r}")
+    if aero not in PLANTS:
+        raise ValueError(f"aero must be one of {', '.join(PLANTS)}, got {aero!r}")
     problem = (ProblemSpec.paper() if problem is None else problem).with_prop_wash(prop_wash)
     problem = problem.with_missions([mission])
     budget = Budget.quick() if budget is None else budget
     if models is None:
         models = design_models(design, budget, seed, problem=problem)
     coefficients = models.coefficients
+    hf = aero != "lf"
     if vehicle_prop_wash:
-        wash = slipstream_for(coefficients, problem.prop_wash, aero, models.aero.delta_star,
-                              models.aero.CL_delta, models.aero.surrogates.S)
+        wash = slipstream_for(coefficients, problem.prop_wash, "hf" if hf else "lf",
+                              models.aero.delta_star, models.aero.CL_delta,
+                              models.aero.surrogates.S)
     else:
         wash = None
         coefficients = dataclasses.replace(coefficients, kappa=0.0, K_muT=0.0)
@@ -171,10 +210,11 @@ def fly_landing(design: Mapping[str, float], gains: Mapping[str, float],
         wash = dataclasses.replace(wash, kappa=wash.kappa * kappa_scale,
                                    K_muT=wash.K_muT * kappa_scale)
     airframe = dataclasses.replace(models.airframe, prop_wash=wash)
-    hf = aero == "hf"
     em = build_emulator(coefficients, airframe, models.aero.surrogates if hf else None,
                         models.aero if hf else None, Disturbances.none(),
                         emulator_settings(problem))
+    if aero == "hf-model-force":
+        em.aero = ModelForceAero(em.aero, LFAeroModel(models.coefficients))
     res = em.fly(models.references, gains_array(dict(gains)), 1, seed, record=True,
                  mission_ids=problem.mission_ids)
     return models, res
@@ -238,6 +278,9 @@ class ForceGap:
     t, alpha, fx_lf, fx_hf : ndarray
         Along the reference: time [s], body angle of attack ``atan2(v_z, v_x)``
         [rad] and the body-x (chordwise) aerodynamic force of each model [N].
+    force : ndarray
+        ``(n, 3)`` the low-fidelity model's force minus the emulator's along the
+        reference, global frame [N] (``impulse`` is its integral).
     """
 
     impulse: np.ndarray
@@ -246,6 +289,24 @@ class ForceGap:
     alpha: np.ndarray
     fx_lf: np.ndarray
     fx_hf: np.ndarray
+    force: np.ndarray
+
+    def impulse_where(self, mask: np.ndarray) -> np.ndarray:
+        """Integral of ``force`` over the intervals whose two ends both satisfy ``mask``.
+
+        Parameters
+        ----------
+        mask : ndarray of bool
+            ``(n,)`` per node, e.g. ``np.abs(gap.alpha) < np.radians(20)``.
+
+        Returns
+        -------
+        ndarray
+            ``(3,)`` [N s].
+        """
+        both = mask[1:] & mask[:-1]
+        seg = 0.5 * (self.force[1:] + self.force[:-1]) * np.diff(self.t)[:, None]
+        return np.sum(seg[both], axis=0)
 
 
 def force_gap(models: DesignModels, mission: str = "landing") -> ForceGap:
@@ -271,7 +332,6 @@ def force_gap(models: DesignModels, mission: str = "landing") -> ForceGap:
     ForceGap
     """
     from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
-    from daimyo_mdao.components.flight.plant import LFAeroModel
 
     ref = models.references[_mission_index(models, mission)]
     t, xi, u = np.asarray(ref.t), np.asarray(ref.xi), np.asarray(ref.u)
@@ -285,7 +345,7 @@ def force_gap(models: DesignModels, mission: str = "landing") -> ForceGap:
     impulse = np.sum(0.5 * (gap[1:] + gap[:-1]) * np.diff(t)[:, None], axis=0)
     return ForceGap(impulse=impulse, delta_v=impulse / float(models.coefficients.m), t=t,
                     alpha=np.arctan2(v_local[:, 2], v_local[:, 0]), fx_lf=f_lf[:, 0],
-                    fx_hf=f_hf[:, 0])
+                    fx_hf=f_hf[:, 0], force=gap)
 
 
 def plot_landings(runs: Sequence[tuple[str, DesignModels, FlightResult]], path: str | Path,

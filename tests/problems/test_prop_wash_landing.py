@@ -94,8 +94,53 @@ def test_landing_force_gap_is_the_attached_flow_chordwise_force(hover_models):
     gap = force_gap(models)
     assert gap.delta_v[0] < -3.0
     np.testing.assert_allclose(gap.delta_v, gap.impulse / models.coefficients.m)
+    everywhere = np.ones(gap.t.size, dtype=bool)
+    np.testing.assert_allclose(gap.impulse_where(everywhere), gap.impulse, rtol=1e-12)
+    low = np.abs(gap.alpha) < np.radians(20.0)
+    split = gap.impulse_where(low) + gap.impulse_where(~low)
+    # the intervals that cross 20 deg belong to neither side: a small remainder
+    assert np.all(np.abs(split - gap.impulse) < 0.1 * np.abs(gap.impulse) + 1e-9)
     # between 20 and 60 deg (the pitch-up at 4 to 11 m/s; beyond it the speed fades)
     high = (np.abs(gap.alpha) > np.radians(20.0)) & (np.abs(gap.alpha) < np.radians(60.0))
     assert np.count_nonzero(high) >= 5
     assert np.all(gap.fx_lf[high] <= 0.0)
     assert np.all(gap.fx_hf[high] > gap.fx_lf[high] + 1.0)
+
+
+def test_model_force_aero_takes_the_force_of_one_and_the_moment_of_the_other():
+    from daimyo_mdao.components.flight.plant import LFAeroModel
+    from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
+    from daimyo_mdao.problems.prop_wash_study import ModelForceAero
+
+    class Fixed:
+        def force_torque(self, v, w, d):
+            return np.full((len(v), 3), 7.0), np.arange(3.0 * len(v)).reshape(-1, 3)
+
+    c = LFCoefficients(m=2.0, K_L=0.3, K_D=0.02, K_phi=0.01, K_theta=0.005, K_psi=0.002,
+                       I_xx=0.1, I_yy=0.05, I_zz=0.12, lT_y=0.2)
+    rng = np.random.default_rng(3)
+    v, w, d = rng.normal(size=(5, 3)) * 10, rng.normal(size=(5, 3)), rng.normal(size=(5, 2))
+    force, tau = ModelForceAero(Fixed(), LFAeroModel(c)).force_torque(v, w, d)
+    speed = np.linalg.norm(v, axis=1)
+    np.testing.assert_allclose(force[:, 0], -c.K_D * v[:, 0] * speed, rtol=1e-14)
+    np.testing.assert_allclose(force[:, 1], 0.0)
+    np.testing.assert_allclose(force[:, 2], -c.K_L * v[:, 2] * speed, rtol=1e-14)
+    np.testing.assert_array_equal(tau, np.arange(15.0).reshape(5, 3))
+
+
+@pytest.mark.slow
+def test_hover_end_landing_halved_once_the_force_gap_is_removed(hover_models):
+    # The reality emulator with the model's aerodynamic force (AVL's moments and
+    # control derivatives, the momentum-theory slipstream): without the force gap the
+    # slipstream more than halves the attitude error over the last second of the
+    # hover-end landing and takes the elevons off their limit.
+    problem, models = hover_models
+    figs = {}
+    for key, kw in (("on", {}), ("paper", {"vehicle_prop_wash": False})):
+        m, res = fly_landing(preset_design("baseline"), GAINS, True, problem, models=models,
+                             aero="hf-model-force", **kw)
+        figs[key] = landing_figures(m, res, PAPER_LIMITS.elevon)
+    assert figs["on"].success and figs["paper"].success
+    assert figs["on"].rms_attitude_error_last < 0.5 * figs["paper"].rms_attitude_error_last
+    assert figs["on"].elevon_limit_time < 0.5 * figs["paper"].elevon_limit_time
+    assert figs["on"].end_speed < 2.0                     # near the reference's 1.41 m/s
