@@ -138,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         missions.append((f"landing ending at {v:g} m/s per axis",
                          hover_landing(v - 0.05, v + 0.05)))
     record: dict[str, Any] = {}
+    plant = "" if args.aero == "hf" else f", plant {args.aero}"
     print(f"landing without disturbances, gains {args.gains}; low kappa: flown slipstream x "
           f"{args.low_kappa}")
     print(f"  {'run':<28} {'flew':>5} {'att last1s':>10} {'att all':>9} {'on lim':>8} "
@@ -173,14 +174,15 @@ def main(argv: list[str] | None = None) -> int:
                         if case[k]["result"] is not None]
                 path = plot_landings(runs, args.hover_figure, limit,
                                      title=f"{name}: landing ending near hover, with and "
-                                           f"without the slipstream (gains {args.gains})")
+                                           f"without the slipstream (gains {args.gains}"
+                                           f"{plant})")
                 print(f"  wrote {path}")
             if name == args.designs[0] and label == "landing" and args.figure is not None:
                 runs = [(f"prop wash {k}", case[k]["models"], case[k]["result"])
                         for k in ("off", "on") if case[k]["result"] is not None]
                 path = plot_landings(runs, args.figure, limit,
                                      title=f"{name}: landing with and without prop wash "
-                                           f"(no disturbances, gains {args.gains})")
+                                           f"(no disturbances, gains {args.gains}{plant})")
                 print(f"  wrote {path}")
     if args.json is not None:
         args.json.write_text(json.dumps(record, indent=1))
