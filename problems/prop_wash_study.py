@@ -11,7 +11,11 @@ emulator) once per prop-wash setting and measures what the prop wash changes:
 
 A low-``kappa`` case flies the references and the controller of the nominal
 prop-wash model in a vehicle whose slipstream is weaker (``kappa_scale < 1``, the
-low end of ``Disturbances.prop_wash_scale``). ``benchmarks/prop_wash.py`` prints the
+low end of ``Disturbances.prop_wash_scale``). The paper's vehicle and controller can fly
+the prop-wash reference (``vehicle_prop_wash=False``: the comparison without prop wash
+where the paper's model plans no landing), on the emulator, the low-fidelity plant or the
+emulator with the model's force (``aero``); :func:`force_gap` measures the two models'
+force difference along a reference. ``benchmarks/prop_wash.py`` prints the
 figures and writes ``docs/figures/landing_prop_wash.png``; the tests of
 ``tests/problems/test_prop_wash_landing.py`` assert them.
 """
@@ -108,8 +112,9 @@ class ModelForceAero:
     AVL's moments (and so its trim, static margin and control derivatives) stay; the
     aerodynamic force becomes the phi-theory model's ``(-K_D v_x |v|, 0, -K_L v_z |v|)``.
     A diagnostic plant: flown with it, a landing shows what is left of the reality gap
-    once the two models agree on the force, which at high angle of attack they do not
-    (:func:`force_gap`).
+    once the two models agree on the force, which they do not: the phi-theory model
+    has no leading-edge suction, AVL's attached flow the full suction at any angle of
+    attack (:func:`force_gap`).
 
     Parameters
     ----------
