@@ -33,7 +33,8 @@ KEY_CLASSES = (
 )
 PAGES = ("index", "getting_started", "architecture", "own_drone", "scale", "results",
          "reproduction", "known_issues", "cli", "api", "changelog", "blocks/geometry",
-         "blocks/aero", "blocks/trajectory", "blocks/flight", "blocks/bo_driver")
+         "blocks/aero", "blocks/trajectory", "blocks/flight", "blocks/prop_wash",
+         "blocks/bo_driver")
 
 
 @pytest.fixture(scope="module")
@@ -103,6 +104,9 @@ def test_pages_state_what_the_issue_asks(site):
     for design in summary["pareto"]:
         row = table.split(f"here, {design['label']}")[1].split("here,")[0][:300]
         assert f"{design['mean']:.1f}" in row and f"{design['variance']:.1f}" in row
+    wash = _text(site, "blocks/prop_wash")
+    assert "prop_wash = true" in wash and "--prop-wash on|off" in wash
+    assert "Descent through the own wake" in wash
     issues = _text(site, "known_issues")
     assert "landing" in issues and "elevon" in issues
     assert "K_phi" in _text(site, "blocks/aero")
