@@ -1,7 +1,9 @@
 """Report of a recorded run: the numbers ``results/paper/README.md`` quotes, from the run itself.
 
 Reads a run folder (``run.json``, ``cases.sql``, ``summary.json``) and, optionally,
-the progress log the run wrote to stderr, and prints Markdown:
+the progress log the run wrote to stderr, and prints Markdown (of a run that has not
+finished, without ``summary.json``: the evaluations, failures, calibration and times its
+recorder and log hold so far):
 
 * evaluations, failures of the initial design and of the proposals after it, the
   stop reason and the wall time;
@@ -163,12 +165,20 @@ def design_table(summary: dict[str, Any]) -> str:
 
 def report(folder: Path, log: Path | None, every: int) -> str:
     """Return the Markdown report of a run folder."""
-    summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
     rows = proposals(folder)
+    path = folder / "summary.json"
+    if path.exists():
+        summary = json.loads(path.read_text(encoding="utf-8"))
+        head = (f"- evaluations: {summary['n_evaluations']} ({summary['n_failed']} failed); "
+                f"stop: {summary.get('stop_reason')}; wall time "
+                f"{summary.get('wall_time_s', 0):.0f} s")
+    else:  # a run still going, or killed: what its recorder holds
+        summary = None
+        head = (f"- evaluations: {len(rows)} ({sum(1 for r in rows if not r['success'])} "
+                f"failed); no summary.json: the run has not finished (recorder only)")
     n_init = sum(1 for r in rows if r["iteration"] == 0)
     after = [r for r in rows if r["iteration"] > 0]
-    lines = [f"- evaluations: {summary['n_evaluations']} ({summary['n_failed']} failed); "
-             f"stop: {summary.get('stop_reason')}; wall time {summary.get('wall_time_s', 0):.0f} s",
+    lines = [head,
              f"- initial design: {n_init} designs, "
              f"{sum(1 for r in rows if r['iteration'] == 0 and not r['success'])} failed",
              f"- proposals after it: {len(after)}, {sum(1 for r in after if not r['success'])} "
@@ -195,6 +205,8 @@ def report(folder: Path, log: Path | None, every: int) -> str:
                   f"| {b['observed']:.2f} |" for b in cal["bins"]]
     else:
         lines.append("no proposal with a recorded probability of success")
+    if summary is None:
+        return "\n".join(lines)
     hv = summary.get("hypervolume_history") or []
     lines += ["", "Hypervolume (reference point "
               f"{summary.get('hypervolume_reference_point')}):", "",

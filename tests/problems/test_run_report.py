@@ -53,6 +53,25 @@ def test_report_of_a_recorded_run(tiny_run):
     assert hv and np.isfinite(float(hv[0].split("|")[2]))
 
 
+def test_report_of_a_run_that_has_not_finished(tiny_run, tmp_path):
+    # a run still going (or killed) has its recorder but no summary.json yet
+    import shutil
+
+    folder = tmp_path / "running"
+    folder.mkdir()
+    for name in ("cases.sql", "run.json"):
+        shutil.copy(tiny_run / name, folder / name)
+    full = run_report.report(tiny_run, None, every=2).splitlines()
+    text = run_report.report(folder, None, every=2)
+    assert "no summary.json: the run has not finished" in text
+    rows = run_report.proposals(folder)
+    assert f"evaluations: {len(rows)} ({sum(not r['success'] for r in rows)} failed)" in text
+    # the failures and the calibration are the finished report's, line for line
+    assert [line for line in full if line.startswith("- initial design")] == \
+        [line for line in text.splitlines() if line.startswith("- initial design")]
+    assert "| quantity |" not in text and "Hypervolume" not in text
+
+
 def test_sobol_designs_are_the_runs_initial_design(tiny_run):
     from daimyo_mdao.components.design import sobol_designs
     from daimyo_mdao.problems.run import read_cases
