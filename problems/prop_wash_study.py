@@ -32,7 +32,7 @@ import numpy as np
 from daimyo_mdao.components.attitude import euler_to_rotation, rotation_angle
 from daimyo_mdao.components.flight.controller import gains_array
 from daimyo_mdao.components.flight.disturbances import Disturbances
-from daimyo_mdao.components.flight.emulator import build_emulator
+from daimyo_mdao.components.flight.emulator import Emulator, build_emulator
 from daimyo_mdao.components.flight.emulator_types import FlightResult
 from daimyo_mdao.components.flight.plant import LFAeroModel
 from daimyo_mdao.components.flight.reference_grid import ReferenceGrid
@@ -219,7 +219,8 @@ def fly_landing(design: Mapping[str, float], gains: Mapping[str, float],
                         models.aero if hf else None, Disturbances.none(),
                         emulator_settings(problem))
     if aero == "hf-model-force":
-        em.aero = ModelForceAero(em.aero, LFAeroModel(models.coefficients))
+        em = Emulator(ModelForceAero(em.aero, LFAeroModel(models.coefficients)), em.airframe,
+                      em.controller, em.disturbances, em.settings, em.bounds)
     res = em.fly(models.references, gains_array(dict(gains)), 1, seed, record=True,
                  mission_ids=problem.mission_ids)
     return models, res
