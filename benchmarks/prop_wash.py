@@ -103,6 +103,8 @@ def _gaps(case: dict) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark (see the module notes)."""
+    from daimyo_mdao.problems.prop_wash_study import PLANTS
+
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--designs", nargs="+", default=["baseline", "design1"])
     p.add_argument("--gains", default="tuned", help="tuned, paper or a JSON file")
@@ -111,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-hover", action="store_true", help="skip the hover-end landing")
     p.add_argument("--end-speeds", type=float, nargs="*", default=[],
                    help="landings ending near these speeds per axis [m/s] (> 0.05)")
-    p.add_argument("--aero", choices=("hf", "lf", "hf-model-force"), default="hf",
+    p.add_argument("--aero", choices=PLANTS, default="hf",
                    help="flown plant: the reality emulator (hf), the low-fidelity model "
                         "itself (lf: no reality gap, elevon authority alone) or the "
                         "emulator with the model's aerodynamic force (hf-model-force: "
