@@ -4,6 +4,9 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out
+# `make run` flies the quick budget on two MPI processes where the machine has two cores
+# or more (one iteration then proposes one design per process), serially on one core.
+RANKS ?= $(shell $(PY) -c "import os; n = len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else os.cpu_count(); print(min(2, n or 1))" 2>/dev/null || echo 1)
 
 .PHONY: run test install lint clean slow docs
 
@@ -20,7 +23,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 install: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/daimyo run --budget quick --out $(OUT)/
+	$(BIN)/daimyo run --budget quick --ranks $(RANKS) --out $(OUT)/
 	@echo "results are in $(OUT)/ (cases.sql, summary.json, plots)"
 
 test: $(STAMP)

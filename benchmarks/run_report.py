@@ -16,8 +16,11 @@ recorder and log hold so far):
   driver in the case's ``hyper.p_success``) against the outcome, by bins, and the
   Brier score;
 * with ``--log``: the mean time of a successful and of a failed design evaluation
-  (the driver's ``ok in X s`` / ``FAILED (...) in X s`` progress lines) and the
-  last elapsed time it printed.
+  (the driver's ``ok in X s`` / ``FAILED (...) in X s`` progress lines), the last
+  elapsed time it printed, and where the wall time went: the initial design, the
+  BO's planning (``planned in X s``: rank 0 plans while the other ranks wait), the
+  iterations' evaluations (an iteration lasts as long as its slowest design) and the
+  rank time spent waiting for the slowest design of an iteration.
 
     python benchmarks/run_report.py /work/runs/paper --log /work/runs/paper.log
 """
@@ -36,7 +39,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 # "... in 25.21 s on rank 0 | ..." under MPI, "... in 25.21 s | ..." serially
-_LINE = re.compile(r"it (\d+) #(\d+): (ok|FAILED).* in ([\d.]+) s(?: on rank \d+)? \|")
+_LINE = re.compile(r"it (\d+) #(\d+): (ok|FAILED).* in ([\d.]+) s(?: on rank (\d+))? \|")
+_PLANNED = re.compile(r"it (\d+): .*planned in ([\d.]+) s")
 _ELAPSED = re.compile(r"elapsed (\d+):(\d\d):(\d\d)")
 
 
@@ -97,16 +101,48 @@ def calibration(rows: list[dict[str, Any]],
 
 
 def log_times(log: Path) -> dict[str, Any]:
-    """Mean evaluation time of successful and failed designs, and the last elapsed time."""
+    """Return the evaluation times of the designs, and where the wall time went.
+
+    Returns
+    -------
+    dict
+        ``n_ok``, ``n_failed``, ``elapsed_s`` (the last elapsed time printed),
+        ``mean_ok_s``, ``mean_failed_s``, ``failed_over_ok``, and the breakdown:
+        ``n_ranks``, ``initial_elapsed_s`` (elapsed time at the initial design's last
+        design), ``planning_s`` (sum of the iterations' planning), ``iterations_s``
+        (sum over the iterations of their slowest design) and ``waiting_rank_s``
+        (rank seconds of the iterations spent waiting for their slowest design).
+    """
     ok, failed, elapsed = [], [], None
+    per_iteration: dict[int, list[float]] = {}
+    ranks: set[int] = set()
+    planning, initial_elapsed = 0.0, None
     for line in log.read_text(encoding="utf-8", errors="replace").splitlines():
+        if not line.startswith("[DaimyoBO]"):
+            continue
         m = _LINE.search(line)
-        if m and "[DaimyoBO]" in line and line.startswith("[DaimyoBO]"):
-            (ok if m.group(3) == "ok" else failed).append(float(m.group(4)))
         e = _ELAPSED.search(line)
-        if e and line.startswith("[DaimyoBO]"):
+        if e:
             elapsed = 3600 * int(e.group(1)) + 60 * int(e.group(2)) + int(e.group(3))
-    out: dict[str, Any] = {"n_ok": len(ok), "n_failed": len(failed), "elapsed_s": elapsed}
+        if m:
+            seconds = float(m.group(4))
+            (ok if m.group(3) == "ok" else failed).append(seconds)
+            ranks.add(int(m.group(5) or 0))
+            if int(m.group(1)) == 0:
+                initial_elapsed = elapsed
+            else:
+                per_iteration.setdefault(int(m.group(1)), []).append(seconds)
+        p = _PLANNED.search(line)
+        if p:
+            planning += float(p.group(2))
+    n_ranks = max(len(ranks), 1)
+    out: dict[str, Any] = {"n_ok": len(ok), "n_failed": len(failed), "elapsed_s": elapsed,
+                           "n_ranks": n_ranks, "initial_elapsed_s": initial_elapsed,
+                           "planning_s": planning,
+                           "iterations_s": sum(max(v) for v in per_iteration.values()),
+                           "waiting_rank_s": sum(n_ranks * max(v) - sum(v)
+                                                 for v in per_iteration.values()
+                                                 if len(v) <= n_ranks)}
     if ok:
         out["mean_ok_s"] = float(np.mean(ok))
     if failed:
@@ -194,6 +230,12 @@ def report(folder: Path, log: Path | None, every: int) -> str:
                      f"({t['n_failed']}); failed / successful = "
                      f"{t.get('failed_over_ok', float('nan')):.2f}; last elapsed "
                      f"{t['elapsed_s']} s")
+        lines.append(f"- where the wall time went ({t['n_ranks']} rank(s)): initial design "
+                     f"until {t['initial_elapsed_s']} s elapsed; the iterations' planning "
+                     f"{t['planning_s']:.0f} s (the other ranks wait); their evaluations "
+                     f"{t['iterations_s']:.0f} s (each iteration as long as its slowest "
+                     f"design), while the ranks waited {t['waiting_rank_s']:.0f} rank s "
+                     "for the slowest design of their iteration")
     cal = calibration(rows)
     lines += ["", "Classifier calibration (proposals after the initial design):", ""]
     if cal["n"]:

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 from daimyo_mdao.cli.common import (
@@ -39,6 +42,16 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=_seed, default=0, help="seed of every random stream")
 
 
+def _ranks(text: str) -> int:
+    try:
+        val = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"ranks must be a positive integer, got {text!r}")
+    if not 1 <= val <= 1024:
+        raise argparse.ArgumentTypeError(f"ranks must be between 1 and 1024, got {text!r}")
+    return val
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the subcommands."""
     p = add_subcommand(
@@ -52,11 +65,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         examples=("daimyo run --budget quick --out out/",
                   "daimyo run --resume --budget quick --out out/",
                   "daimyo run --problem my_drone.toml --budget tiny --out out/mine",
+                  "daimyo run --ranks 2 --budget quick --out out/",
                   ".venv/bin/mpiexec -n 2 -x OMP_NUM_THREADS=1 .venv/bin/daimyo run "
                   "--budget quick --out out/"),
         failure="the run failed")
     add_run_options(p)
     p.add_argument("--prop-wash", choices=("on", "off"), default=None, help=PROP_WASH_HELP)
+    p.add_argument("--ranks", type=_ranks, default=1, metavar="N",
+                   help="run on N MPI processes (default 1: serial): starts the MPI launcher "
+                        "of the environment (the same as mpiexec -n N with the options Open MPI "
+                        "needs as root and in containers, one BLAS thread each); each BO "
+                        "iteration then proposes N designs, one per process")
     p.set_defaults(run=run)
     r = add_subcommand(
         sub, "report", summary="redraw the figures of a recorded run folder",
@@ -69,12 +88,61 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     r.set_defaults(run=run_report)
 
 
+def relaunch_command(args: argparse.Namespace) -> list[str]:
+    """Return the command that runs ``daimyo run`` on ``args.ranks`` MPI processes.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``daimyo run`` options.
+
+    Returns
+    -------
+    list of str
+        The launcher (:func:`~daimyo_mdao.mpi_runtime.launcher_command`), then this
+        interpreter running ``daimyo_mdao.cli run`` with the same options but ``--ranks``.
+    """
+    from daimyo_mdao.mpi_runtime import launcher_command
+
+    cmd = [*launcher_command(args.ranks), sys.executable, "-m", "daimyo_mdao.cli", "run",
+           "--out", str(args.out), "--seed", str(args.seed)]
+    if args.budget is not None:
+        cmd += ["--budget", str(args.budget)]
+    if args.problem is not None:
+        cmd += ["--problem", str(args.problem)]
+    if args.prop_wash is not None:
+        cmd += ["--prop-wash", args.prop_wash]
+    if args.resume:
+        cmd.append("--resume")
+    return cmd
+
+
+def _relaunch(args: argparse.Namespace) -> int:
+    """Run ``daimyo run`` again under the MPI launcher; return its exit status."""
+    from daimyo_mdao.errors import BadInputError
+    from daimyo_mdao.mpi_runtime import MPIRuntimeMissing, launcher_env
+
+    try:
+        cmd = relaunch_command(args)
+    except MPIRuntimeMissing as exc:
+        raise BadInputError(str(exc)) from None
+    env = launcher_env()
+    env["OMP_NUM_THREADS"] = "1"    # one BLAS thread per rank: the ranks share the cores
+    launcher = " ".join(cmd[:cmd.index(sys.executable)])
+    print(f"[daimyo] running on {args.ranks} MPI processes ({launcher})", file=sys.stderr,
+          flush=True)
+    return subprocess.run(cmd, env=env, check=False).returncode
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``daimyo run``."""
+    from daimyo_mdao.mpi_runtime import started_by_launcher
     from daimyo_mdao.problems.run import run_daimyo
 
-    problem = problem_of(args)
+    problem = problem_of(args)   # bad input is refused before any process starts
     budget = budget_of(args.budget or ("problem" if args.problem else "quick"), problem)
+    if args.ranks > 1 and not started_by_launcher(dict(os.environ)):
+        return _relaunch(args)
     return run_daimyo(budget, Path(args.out), seed=args.seed, resume=args.resume,
                       problem=problem if args.problem or args.prop_wash else None)
 

@@ -42,6 +42,30 @@ def test_progress_log_times(tmp_path):
     assert t["failed_over_ok"] == pytest.approx(6.0 / 30.0)
 
 
+def test_wall_time_breakdown_of_a_two_rank_log(tmp_path):
+    log = tmp_path / "run.log"
+    log.write_text(
+        "[DaimyoBO] it 0 #0: ok in 40.0 s on rank 0 | 1/6 designs, elapsed 0:00:40\n"
+        "[DaimyoBO] it 0 #1: ok in 30.0 s on rank 1 | 2/6 designs, elapsed 0:00:41\n"
+        "[DaimyoBO] it 1: hei, log acquisition 3.1, planned in 2.50 s\n"
+        "[DaimyoBO] it 1 #0: FAILED (AnalysisError: x) in 5.0 s on rank 0 | 3/6, elapsed 0:00:49\n"
+        "[DaimyoBO] it 1 #1: ok in 20.0 s on rank 1 | 4/6 designs, elapsed 0:01:04\n"
+        "[DaimyoBO] it 2: hei, log acquisition 2.9, planned in 3.50 s\n"
+        "[DaimyoBO] it 2 #0: ok in 12.0 s on rank 0 | 5/6 designs, elapsed 0:01:20\n"
+        "[DaimyoBO] it 2 #1: ok in 10.0 s on rank 1 | 6/6 designs, elapsed 0:01:20\n",
+        encoding="utf-8")
+    t = run_report.log_times(log)
+    assert (t["n_ranks"], t["initial_elapsed_s"], t["elapsed_s"]) == (2, 41, 80)
+    assert t["planning_s"] == pytest.approx(6.0)
+    assert t["iterations_s"] == pytest.approx(20.0 + 12.0)
+    assert t["waiting_rank_s"] == pytest.approx((20.0 - 5.0) + (12.0 - 10.0))
+    # serially nothing waits
+    log.write_text("[DaimyoBO] it 1 #0: ok in 9.0 s | 1/2 designs, elapsed 0:00:09\n",
+                   encoding="utf-8")
+    t = run_report.log_times(log)
+    assert (t["n_ranks"], t["iterations_s"], t["waiting_rank_s"]) == (1, 9.0, 0.0)
+
+
 def test_report_of_a_recorded_run(tiny_run):
     text = run_report.report(tiny_run, None, every=2)
     assert "| quantity | paper baseline | paper design1 | this run: baseline | this run: D1" in text
