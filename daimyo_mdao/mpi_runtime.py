@@ -31,8 +31,8 @@ import sys
 from importlib.util import find_spec
 from pathlib import Path
 
-__all__ = ["LAUNCHER_VARIABLES", "MPIRuntimeMissing", "guard_serial_mpi", "launcher_command",
-           "launcher_env", "started_by_launcher"]
+__all__ = ["LAUNCHER_VARIABLES", "MPIRuntimeMissing", "find_launcher", "guard_serial_mpi",
+           "launcher_command", "launcher_env", "started_by_launcher"]
 
 #: Environment variables an MPI launcher sets in the processes it starts (OpenMDAO's list).
 LAUNCHER_VARIABLES: tuple[str, ...] = (
@@ -88,7 +88,14 @@ class MPIRuntimeMissing(RuntimeError):
     """No MPI launcher (``mpiexec``/``mpirun``) was found."""
 
 
-def _launcher() -> str:
+def find_launcher() -> str:
+    """Return the path of the MPI launcher: the one beside this interpreter, else on PATH.
+
+    Raises
+    ------
+    MPIRuntimeMissing
+        No ``mpiexec`` or ``mpirun`` was found.
+    """
     here = Path(sys.executable).parent
     for name in ("mpiexec", "mpirun"):
         exe = here / name
@@ -122,7 +129,7 @@ def launcher_command(n: int) -> list[str]:
     MPIRuntimeMissing
         No launcher was found.
     """
-    exe = _launcher()
+    exe = find_launcher()
     version = subprocess.run([exe, "--version"], capture_output=True, text=True,
                              timeout=60).stdout
     extra = ["--allow-run-as-root", "--oversubscribe"] if "Open MPI" in version else []

@@ -32,9 +32,10 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``run`` and ``ablation``."""
     p.add_argument("--budget", default=None, metavar=BUDGET_METAVAR,
                    help="tiny (smoke test: a few minutes), quick (the default without "
-                        "--problem: about four minutes on 2 cores), paper (the paper's "
-                        "settings: hours), problem (the problem file's [budget], the default "
-                        "with --problem) or a TOML file of Budget fields")
+                        "--problem: 4-6 minutes; make run flies it on 2 MPI processes), "
+                        "paper (the paper's settings: hours), problem (the problem file's "
+                        "[budget], the default with --problem) or a TOML file of Budget "
+                        "fields")
     add_problem_option(p)
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default out/)")
     p.add_argument("--resume", action="store_true",
@@ -117,15 +118,32 @@ def relaunch_command(args: argparse.Namespace) -> list[str]:
     return cmd
 
 
+def mpi_unavailable() -> str | None:
+    """Return why ``--ranks`` cannot start MPI processes here, or None when it can.
+
+    The reasons: mpi4py is not installed, it finds no MPI library
+    (:func:`~daimyo_mdao.mpi_runtime.guard_serial_mpi`), or no launcher is found.
+    """
+    from importlib.util import find_spec
+
+    from daimyo_mdao.mpi_runtime import MPIRuntimeMissing, find_launcher, guard_serial_mpi
+
+    if find_spec("mpi4py") is None:
+        return "mpi4py is not installed"
+    if guard_serial_mpi() == "serial":
+        return "mpi4py finds no MPI library"
+    try:
+        find_launcher()
+    except MPIRuntimeMissing as exc:
+        return str(exc)
+    return None
+
+
 def _relaunch(args: argparse.Namespace) -> int:
     """Run ``daimyo run`` again under the MPI launcher; return its exit status."""
-    from daimyo_mdao.errors import BadInputError
-    from daimyo_mdao.mpi_runtime import MPIRuntimeMissing, launcher_env
+    from daimyo_mdao.mpi_runtime import launcher_env
 
-    try:
-        cmd = relaunch_command(args)
-    except MPIRuntimeMissing as exc:
-        raise BadInputError(str(exc)) from None
+    cmd = relaunch_command(args)
     env = launcher_env()
     env["OMP_NUM_THREADS"] = "1"    # one BLAS thread per rank: the ranks share the cores
     launcher = " ".join(cmd[:cmd.index(sys.executable)])
@@ -142,7 +160,11 @@ def run(args: argparse.Namespace) -> int:
     problem = problem_of(args)   # bad input is refused before any process starts
     budget = budget_of(args.budget or ("problem" if args.problem else "quick"), problem)
     if args.ranks > 1 and not started_by_launcher(dict(os.environ)):
-        return _relaunch(args)
+        reason = mpi_unavailable()
+        if reason is None:
+            return _relaunch(args)
+        print(f"[daimyo] --ranks {args.ranks}: {reason} (install the MPI runtime with "
+              "`make install`); running serially", file=sys.stderr, flush=True)
     return run_daimyo(budget, Path(args.out), seed=args.seed, resume=args.resume,
                       problem=problem if args.problem or args.prop_wash else None)
 
