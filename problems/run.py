@@ -380,10 +380,16 @@ def run_daimyo(
         prob.driver.options["resume"] = True
         prob.driver.options["resume_file"] = str(source)
     prob.driver.add_recorder(om.SqliteRecorder(str(folder / CASES_FILE)))
-    baseline = evaluate_baseline(prob, folder, spec)
-    _progress(f"outer BO: {budget.n_initial} initial designs + up to {budget.max_iterations} "
-              f"iterations (budget {budget.name}, seed {seed})")
-    prob.run_driver()  # every rank: the driver shares out the evaluations
+    with warnings.catch_warnings():
+        # The recorder stores the model's values for the N2 at every final_setup, and
+        # OpenMDAO warns for each all-NaN variable; the surrogates' validation errors are
+        # NaN (not measured) when the budget holds no validation states.
+        warnings.filterwarnings("ignore", message="All-NaN slice encountered",
+                                category=om.OpenMDAOWarning)
+        baseline = evaluate_baseline(prob, folder, spec)
+        _progress(f"outer BO: {budget.n_initial} initial designs + up to "
+                  f"{budget.max_iterations} iterations (budget {budget.name}, seed {seed})")
+        prob.run_driver()  # every rank: the driver shares out the evaluations
     prob.cleanup()
     if mpi.is_root():  # rank 0 recorded every case; it alone writes and prints
         _finish_run(folder, prob, baseline, budget, seed, post, t0, spec.mission_names)

@@ -1,6 +1,7 @@
 """The end-to-end problem at tiny size: structure, a recorded run, its summary and plots."""
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -140,6 +141,13 @@ def test_tiny_run_refuses_a_second_run_and_report_rewrites_plots(tiny_run):
         assert p.is_file() and p.stat().st_size > 2_000, p.name
 
 
+def test_tiny_run_prints_no_warning_of_all_nan_values(tiny_run):
+    # OpenMDAO's N2 data warn for every all-NaN variable at each final_setup (the
+    # surrogates' validation errors are NaN when not measured): a user must not see it
+    caught = (tiny_run.parent / "warnings.txt").read_text(encoding="utf-8")
+    assert "All-NaN slice" not in caught
+
+
 def test_readme_commands_and_ci():
     readme = (REPO / "README.md").read_text()
     first_block = re.search(r"```bash\n(.*?)```", readme, re.S).group(1)
@@ -148,7 +156,12 @@ def test_readme_commands_and_ci():
     assert "make test" in (REPO / ".ci" / "run").read_text()
     dry = subprocess.run(["make", "-n", "run"], cwd=REPO, capture_output=True, text=True)
     assert dry.returncode == 0
-    assert "daimyo run --budget quick --out out/" in dry.stdout
+    ranks = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                else os.cpu_count() or 1)
+    assert f"daimyo run --budget quick --ranks {ranks} --out out/" in dry.stdout
+    dry = subprocess.run(["make", "-n", "run", "RANKS=1"], cwd=REPO, capture_output=True,
+                         text=True)
+    assert "daimyo run --budget quick --ranks 1 --out out/" in dry.stdout
     dry = subprocess.run(["make", "-n", "test"], cwd=REPO, capture_output=True, text=True)
     assert "pytest" in dry.stdout and "ruff check" in dry.stdout
 
@@ -157,5 +170,5 @@ def test_run_help_lists_the_contract_options():
     r = subprocess.run([sys.executable, "-m", "daimyo_mdao.cli", "run", "--help"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0
-    for opt in ("--budget", "--out", "--resume", "--seed"):
+    for opt in ("--budget", "--out", "--resume", "--seed", "--ranks"):
         assert opt in r.stdout
