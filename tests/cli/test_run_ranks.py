@@ -1,8 +1,9 @@
 """``daimyo run --ranks N``: the run started again under the environment's MPI launcher.
 
 The unit tests replace the launch (``subprocess.run``) by a recorder and check the
-command and environment it would start; the slow test runs the tiny budget on two
-processes for real and checks that each BO iteration proposed one design per process.
+command and environment it would start; the last test runs the tiny budget on two
+processes for real (about a minute: the path ``make run`` takes) and checks that each BO
+iteration proposed one design per process.
 """
 
 import json
@@ -105,7 +106,6 @@ def test_this_environment_can_start_mpi_processes():
     assert run_cli.mpi_unavailable() is None
 
 
-@pytest.mark.slow
 def test_tiny_run_on_two_ranks_proposes_one_design_per_rank(tmp_path):
     if find_spec("mpi4py") is None:
         pytest.skip("mpi4py not installed (pip install -e '.[mpi]'; make test installs it)")
