@@ -22,47 +22,45 @@ def test_calibration_bins_and_brier_score():
                                                               (1, 1.0)]
 
 
+def _log_times(folder, lines):
+    """``log_times`` of a progress log made of ``lines``."""
+    log = folder / "run.log"
+    log.write_text("".join(line + "\n" for line in lines), encoding="utf-8")
+    return run_report.log_times(log)
+
+
 def test_progress_log_times(tmp_path):
-    log = tmp_path / "run.log"
-    log.write_text(
-        "[DaimyoBO] it 0 #0: ok in 50.0 s on rank 0 | 1/9 designs, elapsed 0:00:50\n"
-        "[DaimyoBO] it 0 #1: FAILED (AnalysisError: no gain set flew) in 10.0 s on rank 1 | x\n"
-        "[DaimyoBO] it 1 #0: ok in 70.0 s on rank 0 | 3/9 designs, elapsed 0:02:10\n",
-        encoding="utf-8")
-    t = run_report.log_times(log)
+    t = _log_times(tmp_path, [
+        "[DaimyoBO] it 0 #0: ok in 50.0 s on rank 0 | 1/9 designs, elapsed 0:00:50",
+        "[DaimyoBO] it 0 #1: FAILED (AnalysisError: no gain set flew) in 10.0 s on rank 1 | x",
+        "[DaimyoBO] it 1 #0: ok in 70.0 s on rank 0 | 3/9 designs, elapsed 0:02:10"])
     assert (t["n_ok"], t["n_failed"], t["elapsed_s"]) == (2, 1, 130)
     assert t["failed_over_ok"] == pytest.approx(10.0 / 60.0)
     # a serial run's lines name no rank; a failure's message may hold "in ... s" itself
-    log.write_text(
-        "[DaimyoBO] it 0 #0: ok in 30.0 s | 1/9 designs, elapsed 0:00:30\n"
+    t = _log_times(tmp_path, [
+        "[DaimyoBO] it 0 #0: ok in 30.0 s | 1/9 designs, elapsed 0:00:30",
         "[DaimyoBO] it 0 #1: FAILED (AnalysisError: flew in 9.0 s then crashed) in 6.0 s | "
-        "2/9 designs, 1 failed, elapsed 0:00:36\n", encoding="utf-8")
-    t = run_report.log_times(log)
+        "2/9 designs, 1 failed, elapsed 0:00:36"])
     assert (t["n_ok"], t["n_failed"], t["elapsed_s"]) == (1, 1, 36)
     assert t["failed_over_ok"] == pytest.approx(6.0 / 30.0)
 
 
 def test_wall_time_breakdown_of_a_two_rank_log(tmp_path):
-    log = tmp_path / "run.log"
-    log.write_text(
-        "[DaimyoBO] it 0 #0: ok in 40.0 s on rank 0 | 1/6 designs, elapsed 0:00:40\n"
-        "[DaimyoBO] it 0 #1: ok in 30.0 s on rank 1 | 2/6 designs, elapsed 0:00:41\n"
-        "[DaimyoBO] it 1: hei, log acquisition 3.1, planned in 2.50 s\n"
-        "[DaimyoBO] it 1 #0: FAILED (AnalysisError: x) in 5.0 s on rank 0 | 3/6, elapsed 0:00:49\n"
-        "[DaimyoBO] it 1 #1: ok in 20.0 s on rank 1 | 4/6 designs, elapsed 0:01:04\n"
-        "[DaimyoBO] it 2: hei, log acquisition 2.9, planned in 3.50 s\n"
-        "[DaimyoBO] it 2 #0: ok in 12.0 s on rank 0 | 5/6 designs, elapsed 0:01:20\n"
-        "[DaimyoBO] it 2 #1: ok in 10.0 s on rank 1 | 6/6 designs, elapsed 0:01:20\n",
-        encoding="utf-8")
-    t = run_report.log_times(log)
+    t = _log_times(tmp_path, [
+        "[DaimyoBO] it 0 #0: ok in 40.0 s on rank 0 | 1/6 designs, elapsed 0:00:40",
+        "[DaimyoBO] it 0 #1: ok in 30.0 s on rank 1 | 2/6 designs, elapsed 0:00:41",
+        "[DaimyoBO] it 1: hei, log acquisition 3.1, planned in 2.50 s",
+        "[DaimyoBO] it 1 #0: FAILED (AnalysisError: x) in 5.0 s on rank 0 | 3/6, elapsed 0:00:49",
+        "[DaimyoBO] it 1 #1: ok in 20.0 s on rank 1 | 4/6 designs, elapsed 0:01:04",
+        "[DaimyoBO] it 2: hei, log acquisition 2.9, planned in 3.50 s",
+        "[DaimyoBO] it 2 #0: ok in 12.0 s on rank 0 | 5/6 designs, elapsed 0:01:20",
+        "[DaimyoBO] it 2 #1: ok in 10.0 s on rank 1 | 6/6 designs, elapsed 0:01:20"])
     assert (t["n_ranks"], t["initial_elapsed_s"], t["elapsed_s"]) == (2, 41, 80)
     assert t["planning_s"] == pytest.approx(6.0)
     assert t["iterations_s"] == pytest.approx(20.0 + 12.0)
     assert t["waiting_rank_s"] == pytest.approx((20.0 - 5.0) + (12.0 - 10.0))
     # serially nothing waits
-    log.write_text("[DaimyoBO] it 1 #0: ok in 9.0 s | 1/2 designs, elapsed 0:00:09\n",
-                   encoding="utf-8")
-    t = run_report.log_times(log)
+    t = _log_times(tmp_path, ["[DaimyoBO] it 1 #0: ok in 9.0 s | 1/2 designs, elapsed 0:00:09"])
     assert (t["n_ranks"], t["iterations_s"], t["waiting_rank_s"]) == (1, 9.0, 0.0)
 
 
