@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -159,7 +158,7 @@ def run(args: argparse.Namespace) -> int:
 
     problem = problem_of(args)   # bad input is refused before any process starts
     budget = budget_of(args.budget or ("problem" if args.problem else "quick"), problem)
-    if args.ranks > 1 and not started_by_launcher(dict(os.environ)):
+    if args.ranks > 1 and not started_by_launcher():
         reason = mpi_unavailable()
         if reason is None:
             return _relaunch(args)
