@@ -31,6 +31,8 @@ def launches(monkeypatch):
     for var in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK"):
         monkeypatch.delenv(var, raising=False)
     monkeypatch.setattr(run_cli.subprocess, "run", fake_run)
+    # the launch is recorded, not made: it needs no MPI runtime on this machine
+    monkeypatch.setattr(run_cli, "mpi_unavailable", lambda: None)
     monkeypatch.setattr("daimyo_mdao.mpi_runtime.launcher_command",
                         lambda n: ["mpiexec", "--oversubscribe", "-n", str(n)])
     return calls
