@@ -141,6 +141,10 @@ if AVAILABLE:
         a = np.empty(n)
         far = np.empty(n, dtype=np.bool_)
         xs = np.empty((8, n))              # the features the series loop sees
+        fj = np.empty(n, dtype=np.int64)   # the far flights, their features, exponents, sums
+        xf = np.empty((8, n))
+        af = np.empty(n)
+        accf = np.empty(n)
         for m in range(k):
             t = theta[m]
             wm = w_max[m]
@@ -161,13 +165,33 @@ if AVAILABLE:
                 o[j] = 0.0
             y0, y1, y2, y3 = xs[0], xs[1], xs[2], xs[3]
             y4, y5, y6, y7 = xs[4], xs[5], xs[6], xs[7]
-            # e^(s - a - c) = e^-a (gamma e^-c) e^s with the series of e^s, two training
-            # points per pass over the flights (each flight's features loaded once)
-            for i in range(0, nt - 1, 2):
-                u = w2[m, i]
-                v = w2[m, i + 1]
-                gu = gamma_c[m, i]
-                gv = gamma_c[m, i + 1]
+            # e^(s - a - c) = e^-a (gamma e^-c) e^s with the series of e^s, four training
+            # points per pass over the flights (each flight's features loaded once; four
+            # independent series hide the latency of their multiply-add chains), then
+            # two; the sum takes the pairs in order, so the grouping leaves every bit as
+            # in a pass per pair
+            i = 0
+            while i + 3 < nt - nt % 2:
+                u, v, p, r = w2[m, i], w2[m, i + 1], w2[m, i + 2], w2[m, i + 3]
+                gu, gv = gamma_c[m, i], gamma_c[m, i + 1]
+                gp, gr = gamma_c[m, i + 2], gamma_c[m, i + 3]
+                for j in range(n):
+                    z0, z1, z2, z3 = y0[j], y1[j], y2[j], y3[j]
+                    z4, z5, z6, z7 = y4[j], y5[j], y6[j], y7[j]
+                    su = (((u[0] * z0 + u[1] * z1) + (u[2] * z2 + u[3] * z3))
+                          + ((u[4] * z4 + u[5] * z5) + (u[6] * z6 + u[7] * z7)))
+                    sv = (((v[0] * z0 + v[1] * z1) + (v[2] * z2 + v[3] * z3))
+                          + ((v[4] * z4 + v[5] * z5) + (v[6] * z6 + v[7] * z7)))
+                    sp = (((p[0] * z0 + p[1] * z1) + (p[2] * z2 + p[3] * z3))
+                          + ((p[4] * z4 + p[5] * z5) + (p[6] * z6 + p[7] * z7)))
+                    sr = (((r[0] * z0 + r[1] * z1) + (r[2] * z2 + r[3] * z3))
+                          + ((r[4] * z4 + r[5] * z5) + (r[6] * z6 + r[7] * z7)))
+                    acc = o[j] + (gu * _exp_small(su) + gv * _exp_small(sv))
+                    o[j] = acc + (gp * _exp_small(sp) + gr * _exp_small(sr))
+                i += 4
+            while i < nt - 1:
+                u, v = w2[m, i], w2[m, i + 1]
+                gu, gv = gamma_c[m, i], gamma_c[m, i + 1]
                 for j in range(n):
                     z0, z1, z2, z3 = y0[j], y1[j], y2[j], y3[j]
                     z4, z5, z6, z7 = y4[j], y5[j], y6[j], y7[j]
@@ -176,6 +200,7 @@ if AVAILABLE:
                     sv = (((v[0] * z0 + v[1] * z1) + (v[2] * z2 + v[3] * z3))
                           + ((v[4] * z4 + v[5] * z5) + (v[6] * z6 + v[7] * z7)))
                     o[j] += gu * _exp_small(su) + gv * _exp_small(sv)
+                i += 2
             if nt % 2 == 1:
                 u = w2[m, nt - 1]
                 gu = gamma_c[m, nt - 1]
@@ -186,18 +211,32 @@ if AVAILABLE:
             for j in range(n):
                 o[j] *= _exp_neg(-a[j])
             # flights whose |s| may exceed _SMALL (far outside the training data): the
-            # general exponential of the whole exponent
+            # general exponential of the whole exponent, the far flights gathered so the
+            # loop over them vectorises (each flight's sum in the training points' order)
+            nf = 0
             for j in range(n):
                 if far[j]:
-                    acc = 0.0
-                    for i in range(nt):
-                        wi = w2[m, i]
-                        s = (((wi[0] * x0[j] + wi[1] * x1[j]) + (wi[2] * x2[j] + wi[3] * x3[j]))
-                             + ((wi[4] * x4[j] + wi[5] * x5[j])
-                                + (wi[6] * x6[j] + wi[7] * x7[j])))
-                        acc += gamma[m, i] * _exp_neg(s - a[j] - c2[m, i])
-                    o[j] = acc
-
+                    fj[nf] = j
+                    nf += 1
+            if nf == 0:
+                continue
+            for q in range(nf):
+                for d in range(8):
+                    xf[d, q] = xn[d, fj[q]]
+                af[q] = a[fj[q]]
+                accf[q] = 0.0
+            f0, f1, f2, f3 = xf[0], xf[1], xf[2], xf[3]
+            f4, f5, f6, f7 = xf[4], xf[5], xf[6], xf[7]
+            for i in range(nt):
+                wi = w2[m, i]
+                gi = gamma[m, i]
+                ci = c2[m, i]
+                for q in range(nf):
+                    s = (((wi[0] * f0[q] + wi[1] * f1[q]) + (wi[2] * f2[q] + wi[3] * f3[q]))
+                         + ((wi[4] * f4[q] + wi[5] * f5[q]) + (wi[6] * f6[q] + wi[7] * f7[q])))
+                    accf[q] += gi * _exp_neg(s - af[q] - ci)
+            for q in range(nf):
+                o[fj[q]] = accf[q]
 
 def exp_nonpositive(x: np.ndarray) -> np.ndarray:
     """Return the kernel's exponential of numbers ``<= 0`` (for tests and checks).

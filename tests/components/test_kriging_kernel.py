@@ -102,15 +102,34 @@ def test_compiled_kernel_gives_the_numpy_path_and_hf_force_torque(big, theta):
         assert np.abs(f_c - f_r).max() <= 10.0 * floor + 1e-300
 
 
-@pytest.mark.parametrize("n_train", [1, 2, 61])
-def test_series_loop_with_an_odd_number_of_training_points(n_train):
-    # the series loop takes two training points per pass; an odd count leaves one over
+@pytest.mark.parametrize("n_train", [1, 2, 3, 6, 61, 62])
+def test_series_loop_with_any_number_of_training_points(n_train):
+    # the series loop takes four training points per pass, then two; an odd count leaves
+    # one over
     surr = _surrogates(theta=(1e-3, 2e-2), n_train=n_train)
     v, w, dl = _states(40)
     f_c, t_c = KrigingAeroModel(surr).force_torque(v, w, dl)
     f_n, t_n = KrigingAeroModel(surr, kernel="numpy").force_torque(v, w, dl)
     np.testing.assert_allclose(f_c, f_n, rtol=1e-11, atol=1e-11 * np.abs(f_n).max())
     np.testing.assert_allclose(t_c, t_n, rtol=1e-11, atol=1e-11 * np.abs(t_n).max())
+
+
+@pytest.mark.parametrize("theta", [(0.5, 8.0), (1e-3, 2e-2)], ids=["general", "series"])
+def test_each_flight_sum_is_independent_of_the_batch(theta):
+    # the emulator drops crashed and landed flights from its arrays and promises that this
+    # changes no result: a flight's coefficients must not depend on its place in the batch
+    # (vectorised loop bodies against scalar remainders) or on the other flights (the far
+    # flights are gathered before their general exponential)
+    surr = _surrogates(theta=theta, big=True)
+    model = KrigingAeroModel(surr)
+    v, w, dl = _states(203, seed=5)
+    v[:40] = [1e-3, 0.0, 1e-3]                      # far flights among near ones
+    feat = model.features_rows(v.T, w.T, dl.T)[0]
+    full = model.coefficients_rows(feat)
+    rng = np.random.default_rng(1)
+    for idx in (rng.permutation(203), np.arange(1, 203), np.arange(37, 45), np.array([2])):
+        part = model.coefficients_rows(np.ascontiguousarray(feat[:, idx]))
+        np.testing.assert_array_equal(part, full[:, idx])
 
 
 def test_kernel_choice_and_its_errors():
