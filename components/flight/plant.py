@@ -25,6 +25,7 @@ from daimyo_mdao.components.flight.emulator_types import (
     AeroModel,
     Airframe,
 )
+from daimyo_mdao.components.flight.plant_kernel import body_rows, motion_rows
 
 
 class LFAeroModel:
@@ -132,31 +133,16 @@ def _derivative(x: np.ndarray, u: np.ndarray, gust: np.ndarray, aero: AeroModel,
                 P: _Plant) -> np.ndarray:
     """Time derivative of the internal state ``(13, n)``: p, quaternion, v, Omega.
 
-    Written row by row (each row a contiguous ``(n,)`` array) to keep the number
-    of numpy calls and temporaries small; this function is most of the run time.
+    The elementwise rows before and after the aerodynamic model run in the compiled
+    loops of :mod:`~daimyo_mdao.components.flight.plant_kernel` (bit for bit the
+    NumPy passes; this function is most of the run time outside the aerodynamic
+    model).
     """
-    q0, q1, q2, q3 = x[3], x[4], x[5], x[6]
-    # rotation matrix (local -> global) of the unit quaternion
-    xx, yy, zz = q1 * q1, q2 * q2, q3 * q3
-    xy, xz, yz = q1 * q2, q1 * q3, q2 * q3
-    wx, wy, wz = q0 * q1, q0 * q2, q0 * q3
-    r00 = 1.0 - 2.0 * (yy + zz)
-    r01 = 2.0 * (xy - wz)
-    r02 = 2.0 * (xz + wy)
-    r10 = 2.0 * (xy + wz)
-    r11 = 1.0 - 2.0 * (xx + zz)
-    r12 = 2.0 * (yz - wx)
-    r20 = 2.0 * (xz - wy)
-    r21 = 2.0 * (yz + wx)
-    r22 = 1.0 - 2.0 * (xx + yy)
-    w0, w1, w2 = x[10], x[11], x[12]
-    va = x[7:10] - P.wind - gust
-    a0, a1, a2 = va[0], va[1], va[2]
-    v_loc = np.empty((3, x.shape[1]))
-    v_loc[0] = r00 * a0 + r10 * a1 + r20 * a2
-    v_loc[1] = r01 * a0 + r11 * a1 + r21 * a2
-    v_loc[2] = r02 * a0 + r12 * a1 + r22 * a2
-    delta = u[2:4] + P.elevon_bias
+    n = x.shape[1]
+    rot = np.empty((9, n))
+    v_loc = np.empty((3, n))
+    delta = np.empty((2, n))
+    body_rows(x, P.wind, gust, u, P.elevon_bias, rot, v_loc, delta)
     rows = getattr(aero, "force_torque_rows", None)
     if rows is not None:
         f, tau = rows(v_loc, x[10:13], delta)
@@ -171,42 +157,9 @@ def _derivative(x: np.ndarray, u: np.ndarray, gust: np.ndarray, aero: AeroModel,
         f_s, tau_s = P.slipstream.force_torque_rows(v_loc[0], t1, t2, delta, P.prop_wash_scale)
         f += f_s
         tau += tau_s
-    f[0] += t1 + t2
-    tau[2] += P.lT_y * (t2 - t1)
-    f0, f1, f2 = f[0], f[1], f[2]
-    if P.has_cog:
-        c0, c1, c2 = P.cog[0], P.cog[1], P.cog[2]
-        tau[0] -= c1 * f2 - c2 * f1
-        tau[1] -= c2 * f0 - c0 * f2
-        tau[2] -= c0 * f1 - c1 * f0
     out = np.empty_like(x)
-    out[0:3] = x[7:10]
-    inv_m = P.inv_mass
-    out[7] = (r00 * f0 + r01 * f1 + r02 * f2) * inv_m
-    out[8] = (r10 * f0 + r11 * f1 + r12 * f2) * inv_m
-    out[9] = (r20 * f0 + r21 * f1 + r22 * f2) * inv_m - G
-    if P.diagonal:
-        jx, jy, jz = P.inertia_diag
-        hx, hy, hz = jx * w0, jy * w1, jz * w2
-        out[10] = (tau[0] - (w1 * hz - w2 * hy)) * P.inertia_diag_inv[0]
-        out[11] = (tau[1] - (w2 * hx - w0 * hz)) * P.inertia_diag_inv[1]
-        out[12] = (tau[2] - (w0 * hy - w1 * hx)) * P.inertia_diag_inv[2]
-    else:
-        J = P.inertia
-        hx = J[0, 0] * w0 + J[0, 1] * w1 + J[0, 2] * w2
-        hy = J[1, 0] * w0 + J[1, 1] * w1 + J[1, 2] * w2
-        hz = J[2, 0] * w0 + J[2, 1] * w1 + J[2, 2] * w2
-        b0 = tau[0] - (w1 * hz - w2 * hy)
-        b1 = tau[1] - (w2 * hx - w0 * hz)
-        b2 = tau[2] - (w0 * hy - w1 * hx)
-        Ji = P.inertia_inv
-        out[10] = Ji[0, 0] * b0 + Ji[0, 1] * b1 + Ji[0, 2] * b2
-        out[11] = Ji[1, 0] * b0 + Ji[1, 1] * b1 + Ji[1, 2] * b2
-        out[12] = Ji[2, 0] * b0 + Ji[2, 1] * b1 + Ji[2, 2] * b2
-    out[3] = -0.5 * (q1 * w0 + q2 * w1 + q3 * w2)
-    out[4] = 0.5 * (q0 * w0 + q2 * w2 - q3 * w1)
-    out[5] = 0.5 * (q0 * w1 - q1 * w2 + q3 * w0)
-    out[6] = 0.5 * (q0 * w2 + q1 * w1 - q2 * w0)
+    motion_rows(x, rot, f, tau, t1, t2, P.lT_y, P.cog, P.has_cog, P.inv_mass, G, P.diagonal,
+                P.inertia_diag, P.inertia_diag_inv, P.inertia, P.inertia_inv, out)
     return out
 
 
