@@ -132,6 +132,12 @@ if AVAILABLE:
         p = p * s + 1.0
         return p * s + 1.0
 
+    @_jit(fastmath=_FASTMATH, inline="always")
+    def _dot8(u, z0, z1, z2, z3, z4, z5, z6, z7):
+        # the exponent's cross term w . x of one training point, in a fixed pairing
+        return (((u[0] * z0 + u[1] * z1) + (u[2] * z2 + u[3] * z3))
+                + ((u[4] * z4 + u[5] * z5) + (u[6] * z6 + u[7] * z7)))
+
     @_jit(fastmath=_FASTMATH)
     def _kriging_sums(xn, w2, c2, theta, gamma, gamma_c, w_max, out):
         k, nt = c2.shape
@@ -178,14 +184,10 @@ if AVAILABLE:
                 for j in range(n):
                     z0, z1, z2, z3 = y0[j], y1[j], y2[j], y3[j]
                     z4, z5, z6, z7 = y4[j], y5[j], y6[j], y7[j]
-                    su = (((u[0] * z0 + u[1] * z1) + (u[2] * z2 + u[3] * z3))
-                          + ((u[4] * z4 + u[5] * z5) + (u[6] * z6 + u[7] * z7)))
-                    sv = (((v[0] * z0 + v[1] * z1) + (v[2] * z2 + v[3] * z3))
-                          + ((v[4] * z4 + v[5] * z5) + (v[6] * z6 + v[7] * z7)))
-                    sp = (((p[0] * z0 + p[1] * z1) + (p[2] * z2 + p[3] * z3))
-                          + ((p[4] * z4 + p[5] * z5) + (p[6] * z6 + p[7] * z7)))
-                    sr = (((r[0] * z0 + r[1] * z1) + (r[2] * z2 + r[3] * z3))
-                          + ((r[4] * z4 + r[5] * z5) + (r[6] * z6 + r[7] * z7)))
+                    su = _dot8(u, z0, z1, z2, z3, z4, z5, z6, z7)
+                    sv = _dot8(v, z0, z1, z2, z3, z4, z5, z6, z7)
+                    sp = _dot8(p, z0, z1, z2, z3, z4, z5, z6, z7)
+                    sr = _dot8(r, z0, z1, z2, z3, z4, z5, z6, z7)
                     acc = o[j] + (gu * _exp_small(su) + gv * _exp_small(sv))
                     o[j] = acc + (gp * _exp_small(sp) + gr * _exp_small(sr))
                 i += 4
@@ -195,18 +197,15 @@ if AVAILABLE:
                 for j in range(n):
                     z0, z1, z2, z3 = y0[j], y1[j], y2[j], y3[j]
                     z4, z5, z6, z7 = y4[j], y5[j], y6[j], y7[j]
-                    su = (((u[0] * z0 + u[1] * z1) + (u[2] * z2 + u[3] * z3))
-                          + ((u[4] * z4 + u[5] * z5) + (u[6] * z6 + u[7] * z7)))
-                    sv = (((v[0] * z0 + v[1] * z1) + (v[2] * z2 + v[3] * z3))
-                          + ((v[4] * z4 + v[5] * z5) + (v[6] * z6 + v[7] * z7)))
+                    su = _dot8(u, z0, z1, z2, z3, z4, z5, z6, z7)
+                    sv = _dot8(v, z0, z1, z2, z3, z4, z5, z6, z7)
                     o[j] += gu * _exp_small(su) + gv * _exp_small(sv)
                 i += 2
             if nt % 2 == 1:
                 u = w2[m, nt - 1]
                 gu = gamma_c[m, nt - 1]
                 for j in range(n):
-                    su = (((u[0] * y0[j] + u[1] * y1[j]) + (u[2] * y2[j] + u[3] * y3[j]))
-                          + ((u[4] * y4[j] + u[5] * y5[j]) + (u[6] * y6[j] + u[7] * y7[j])))
+                    su = _dot8(u, y0[j], y1[j], y2[j], y3[j], y4[j], y5[j], y6[j], y7[j])
                     o[j] += gu * _exp_small(su)
             for j in range(n):
                 o[j] *= _exp_neg(-a[j])
@@ -232,8 +231,7 @@ if AVAILABLE:
                 gi = gamma[m, i]
                 ci = c2[m, i]
                 for q in range(nf):
-                    s = (((wi[0] * f0[q] + wi[1] * f1[q]) + (wi[2] * f2[q] + wi[3] * f3[q]))
-                         + ((wi[4] * f4[q] + wi[5] * f5[q]) + (wi[6] * f6[q] + wi[7] * f7[q])))
+                    s = _dot8(wi, f0[q], f1[q], f2[q], f3[q], f4[q], f5[q], f6[q], f7[q])
                     accf[q] += gi * _exp_neg(s - af[q] - ci)
             for q in range(nf):
                 o[fj[q]] = accf[q]
