@@ -129,20 +129,9 @@ class _Plant:
         return new
 
 
-def _derivative(x: np.ndarray, u: np.ndarray, gust: np.ndarray, aero: AeroModel,
-                P: _Plant) -> np.ndarray:
-    """Time derivative of the internal state ``(13, n)``: p, quaternion, v, Omega.
-
-    The elementwise rows before and after the aerodynamic model run in the compiled
-    loops of :mod:`~daimyo_mdao.components.flight.plant_kernel` (bit for bit the
-    NumPy passes; this function is most of the run time outside the aerodynamic
-    model).
-    """
-    n = x.shape[1]
-    rot = np.empty((9, n))
-    v_loc = np.empty((3, n))
-    delta = np.empty((2, n))
-    body_rows(x, P.wind, gust, u, P.elevon_bias, rot, v_loc, delta)
+def _loads(x: np.ndarray, u: np.ndarray, v_loc: np.ndarray, delta: np.ndarray,
+           aero: AeroModel, P: _Plant) -> tuple[np.ndarray, ...]:
+    """Scaled aerodynamic force and moment ``(3, n)`` (slipstream included) and thrusts."""
     rows = getattr(aero, "force_torque_rows", None)
     if rows is not None:
         f, tau = rows(v_loc, x[10:13], delta)
@@ -157,6 +146,24 @@ def _derivative(x: np.ndarray, u: np.ndarray, gust: np.ndarray, aero: AeroModel,
         f_s, tau_s = P.slipstream.force_torque_rows(v_loc[0], t1, t2, delta, P.prop_wash_scale)
         f += f_s
         tau += tau_s
+    return f, tau, t1, t2
+
+
+def _derivative(x: np.ndarray, u: np.ndarray, gust: np.ndarray, aero: AeroModel,
+                P: _Plant) -> np.ndarray:
+    """Time derivative of the internal state ``(13, n)``: p, quaternion, v, Omega.
+
+    The elementwise rows before and after the aerodynamic model run in the compiled
+    loops of :mod:`~daimyo_mdao.components.flight.plant_kernel` (bit for bit the
+    NumPy passes; this function is most of the run time outside the aerodynamic
+    model).
+    """
+    n = x.shape[1]
+    rot = np.empty((9, n))
+    v_loc = np.empty((3, n))
+    delta = np.empty((2, n))
+    body_rows(x, P.wind, gust, u, P.elevon_bias, rot, v_loc, delta)
+    f, tau, t1, t2 = _loads(x, u, v_loc, delta, aero, P)
     out = np.empty_like(x)
     motion_rows(x, rot, f, tau, t1, t2, P.lT_y, P.cog, P.has_cog, P.inv_mass, G, P.diagonal,
                 P.inertia_diag, P.inertia_diag_inv, P.inertia, P.inertia_inv, out)

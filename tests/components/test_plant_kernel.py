@@ -10,7 +10,7 @@ import pytest
 from daimyo_mdao.components.constants import G
 from daimyo_mdao.components.flight.disturbances import Disturbances, DisturbanceSamples
 from daimyo_mdao.components.flight.emulator_types import Airframe, Slipstream
-from daimyo_mdao.components.flight.plant import LFAeroModel, _derivative, _Plant
+from daimyo_mdao.components.flight.plant import LFAeroModel, _derivative, _loads, _Plant
 from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
 
 C0 = LFCoefficients.from_paper("baseline")
@@ -33,20 +33,7 @@ def _numpy_derivative(x, u, gust, aero, P):
     v_loc[1] = r01 * a0 + r11 * a1 + r21 * a2
     v_loc[2] = r02 * a0 + r12 * a1 + r22 * a2
     delta = u[2:4] + P.elevon_bias
-    rows = getattr(aero, "force_torque_rows", None)
-    if rows is not None:
-        f, tau = rows(v_loc, x[10:13], delta)
-    else:
-        f_a, t_a = aero.force_torque(v_loc.T, x[10:13].T, delta.T)
-        f, tau = np.array(f_a.T), np.array(t_a.T)
-    f *= P.force_scale
-    tau *= P.moment_scale
-    t1 = u[0] * P.thrust_scale[0]
-    t2 = u[1] * P.thrust_scale[1]
-    if P.slipstream is not None:
-        f_s, tau_s = P.slipstream.force_torque_rows(v_loc[0], t1, t2, delta, P.prop_wash_scale)
-        f += f_s
-        tau += tau_s
+    f, tau, t1, t2 = _loads(x, u, v_loc, delta, aero, P)    # shared: not NumPy rows
     f[0] += t1 + t2
     tau[2] += P.lT_y * (t2 - t1)
     f0, f1, f2 = f[0], f[1], f[2]
