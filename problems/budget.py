@@ -7,7 +7,7 @@ A budget fixes every knob that trades run time for fidelity. Three are named
     Smoke tests: 3 Sobol designs and one BO iteration, 2 Monte Carlo samples (a few
     minutes on 2 cores; not a meaningful front).
 ``quick``
-    The default of ``make run``: 5-6 minutes on a 2-core machine with two MPI
+    The default of ``make run``: 4-6 minutes on a 2-core machine with two MPI
     processes (``daimyo run --ranks 2``: 50 evaluations), 4-6 minutes serially (30), and
     still shows a real Pareto front (10 Sobol designs and 20 BO iterations, the paper's
     16 Monte Carlo samples, a small tuning budget). With fewer samples the variance

@@ -121,9 +121,9 @@ def test_budget_docstring_and_readme_agree_on_the_quick_budget():
     readme = (pathlib.Path(__file__).resolve().parents[2] / "README.md").read_text()
     doc = " ".join(budget_module.__doc__.split())
     flat = " ".join(readme.split())
-    assert "5-6 minutes on a 2-core machine with two MPI processes" in doc
+    assert "4-6 minutes on a 2-core machine with two MPI processes" in doc
     assert "4-6 minutes serially (30)" in doc
-    assert ("`quick` (default of `make run`: 5-6 minutes on 2 cores with `--ranks 2`; "
+    assert ("`quick` (default of `make run`: 4-6 minutes on 2 cores with `--ranks 2`; "
             "4-6 minutes serially, 30 evaluations)") in flat
     assert "a few minutes on 2 cores" not in " ".join(readme.split())
 
