@@ -7,10 +7,10 @@ A budget fixes every knob that trades run time for fidelity. Three are named
     Smoke tests: 3 Sobol designs and one BO iteration, 2 Monte Carlo samples (a few
     minutes on 2 cores; not a meaningful front).
 ``quick``
-    The default of ``make run``: 4-6 minutes on a 2-core machine with two MPI
-    processes (``daimyo run --ranks 2``: 50 evaluations), 4-6 minutes serially (30), and
-    still shows a real Pareto front (10 Sobol designs and 20 BO iterations, the paper's
-    16 Monte Carlo samples, a small tuning budget). With fewer samples the variance
+    The default of ``make run``: about 8 minutes on a 2-core machine with two MPI
+    processes (``daimyo run --ranks 2``), about 13 minutes serially, and still shows a real
+    Pareto front (10 Sobol designs and 20 BO iterations of 4 proposals: 90 evaluations,
+    the paper's 16 Monte Carlo samples, a small tuning budget). With fewer samples the variance
     objective is so noisy that one design can dominate all others (README, "The quick
     budget, measured").
 ``paper``
@@ -123,7 +123,7 @@ class Budget:
     @classmethod
     def quick(cls) -> "Budget":
         """Return the ``quick`` budget (the default of ``make run``)."""
-        return cls(name="quick", n_initial=10, max_iterations=20, n_samples=16,
+        return cls(name="quick", n_initial=10, max_iterations=20, batch_size=4, n_samples=16,
                    tuning_initial=6, tuning_iterations=6, tuning_samples=16, aero_doe=60)
 
     @classmethod

@@ -75,7 +75,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="run on N MPI processes (default 1: serial): starts the MPI launcher "
                         "of the environment (the same as mpiexec -n N with the options Open MPI "
                         "needs as root and in containers, one BLAS thread each); each BO "
-                        "iteration then proposes N designs, one per process")
+                        "iteration then proposes N designs, one per process, or the "
+                        "budget's batch_size where it is larger than 1 (quick: 4)")
     p.set_defaults(run=run)
     r = add_subcommand(
         sub, "report", summary="redraw the figures of a recorded run folder",
