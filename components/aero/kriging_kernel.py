@@ -236,6 +236,7 @@ if AVAILABLE:
             for q in range(nf):
                 o[fj[q]] = accf[q]
 
+
 def exp_nonpositive(x: np.ndarray) -> np.ndarray:
     """Return the kernel's exponential of numbers ``<= 0`` (for tests and checks).
 
