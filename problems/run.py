@@ -16,7 +16,8 @@ A run folder (see :mod:`daimyo_mdao.runfolder`) ends up holding
     increasing mean, labelled ``D1 .. Dn``), ``baseline``, ``n_evaluations``,
     ``n_failed``, ``wall_time_s`` (DESIGN.md contract) plus ``hypervolume_history``
     and ``hypervolume_reference_point``, ``reality_gap`` (by label), ``budget``,
-    ``seed``;
+    ``seed``, ``environment`` (interpreter, processor, library versions and the code's
+    commit: :func:`daimyo_mdao.environment.environment`);
 ``flights_<label>.npz``
     what the flights figure of each design of the reality gap shows
     (:class:`~daimyo_mdao.problems.figures.FlightFigureData`);
@@ -55,6 +56,7 @@ from daimyo_mdao.design_labels import (
     spread_selection,
 )
 from daimyo_mdao.drivers.resume import recorded_iterations
+from daimyo_mdao.environment import environment
 from daimyo_mdao.errors import BadInputError
 from daimyo_mdao.jsonio import write_json
 from daimyo_mdao.pareto import hypervolume_history, pareto_indices, run_reference_point
@@ -416,6 +418,7 @@ def _finish_run(folder: Path, prob: om.Problem, baseline: dict[str, Any], budget
     summary["missions"] = list(missions)
     summary["baseline"] = baseline
     summary["stop_reason"] = getattr(prob.driver, "stop_reason", "")
+    summary["environment"] = environment(processes=int(prob.comm.size))
     if post is not None:
         _progress("post-processing (reality gap of the baseline and the Pareto designs)")
         post(folder, summary, budget, seed)

@@ -82,6 +82,7 @@ from openmdao.core.driver import Driver, RecordingDebugging
 
 from daimyo_mdao.drivers.design_space import DesignSpace
 from daimyo_mdao.drivers.mpi_dealing import MPIDealing
+from daimyo_mdao.drivers.progress import RunClock
 from daimyo_mdao.drivers.proposals import (
     BATCH_STRATEGIES,
     IMPROVEMENT_MODES,
@@ -355,6 +356,8 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
                 other.snapshot = None
         status = "ok" if rec.success else f"FAILED ({rec.error})"
         self._records.append(rec)
+        if hasattr(self, "_clock"):
+            self._clock.evaluated(rec.success, seconds)
         self._log(f"it {rec.iteration} #{rec.index}: {status} in {seconds:.2f} s{where}"
                   f" | {self._progress()}")
 
@@ -366,7 +369,10 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
         the initial design is done, the value ``hypervolume_history`` and
         ``summary.json`` hold for the same evaluations. Before, the reference point is
         not fixed yet and no number is printed (``summary.json`` holds the values of
-        those evaluations with the reference point of the whole initial design).
+        those evaluations with the reference point of the whole initial design). The
+        time left is :class:`~daimyo_mdao.drivers.progress.RunClock`'s estimate of the
+        budget's remainder, the initial design and the iterations timed apart (the
+        stop rule may end the run sooner).
         """
         recs = self._records
         n, n_fail = len(recs), sum(not r.success for r in recs)
@@ -380,8 +386,19 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
         doe_done = n_doe >= min(self._n_initial(), planned) or n_doe < n
         hv_text = f"hypervolume {hv:.4g}" if doe_done else "hypervolume after the initial design"
         text = f"{n}/{planned} designs, {n_fail} failed, {hv_text}, elapsed {_hms(elapsed)}"
-        if new > 0 and planned > n:
-            text += f", about {_hms(elapsed / new * (planned - n))} left at most"
+        clock = getattr(self, "_clock", None)
+        if clock is None or new <= 0 or planned <= n:
+            return text
+        n_doe_planned = min(self._n_initial(), planned)
+        doe_left = max(n_doe_planned - n_doe, 0)
+        if doe_left:
+            clock.initial_design(n_doe - getattr(self, "_run_n_resumed_doe", 0), elapsed)
+        q = max(int(getattr(self, "_q", 1) or 1), 1)
+        rest = planned - n - doe_left
+        left = clock.seconds_left(doe_left, 1 + max(n - n_doe_planned, 0) // q,
+                                  -(-rest // q))
+        if left is not None:
+            text += f", about {_hms(left)} left"
         return text
 
     def _front_measure(self, records: list[Record], run_reference: bool = True) -> float | None:
@@ -439,6 +456,8 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
         budget = math.inf if budget is None else budget
         n0 = self._n_initial()
         self._run_t0, self._run_n_resumed = time.perf_counter(), len(records)
+        self._run_n_resumed_doe = sum(r.iteration == 0 for r in records)
+        self._clock = RunClock()
         self._planned_total = int(min(budget, n0 + self.options["max_iterations"] * self._q))
         done = {(r.iteration, r.index) for r in records}
         doe = self._sobol(0, n0)
@@ -492,6 +511,7 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
             self._evaluate_tasks([Task(plan.points[j], t, j, plan.mode, plan.hyper,
                                        float(plan.log_acq[j]))
                                   for j in range(planned) if j not in existing])
+            self._clock.iteration(t, time.perf_counter() - t0)
             warm = plan.hyper
 
         self._finish(records)

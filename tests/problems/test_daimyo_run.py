@@ -62,6 +62,9 @@ def test_tiny_run_writes_the_contract_files(tiny_run):
     assert summary["n_evaluations"] == budget.n_initial + budget.max_iterations
     assert 0 <= summary["n_failed"] <= summary["n_evaluations"]
     assert summary["wall_time_s"] > 0
+    env = summary["environment"]
+    assert env["packages"]["numpy"] == np.__version__
+    assert env["processes"] == 1 and env["cpu_count"] >= 1
     base = summary["baseline"]
     assert set(base["variables"]) == set(DESIGN_VARIABLE_NAMES)
     if base["success"]:
