@@ -356,8 +356,6 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
                 other.snapshot = None
         status = "ok" if rec.success else f"FAILED ({rec.error})"
         self._records.append(rec)
-        if hasattr(self, "_clock"):
-            self._clock.evaluated(rec.success, seconds)
         self._log(f"it {rec.iteration} #{rec.index}: {status} in {seconds:.2f} s{where}"
                   f" | {self._progress()}")
 
@@ -392,11 +390,15 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
         n_doe_planned = min(self._n_initial(), planned)
         doe_left = max(n_doe_planned - n_doe, 0)
         if doe_left:
+            # the iterations are not timed yet: what the initial design has left
             clock.initial_design(n_doe - getattr(self, "_run_n_resumed_doe", 0), elapsed)
+            left = clock.initial_design_left(doe_left)
+            if left is not None:
+                text += f", initial design about {_hms(left)} left"
+            return text
         q = max(int(getattr(self, "_q", 1) or 1), 1)
-        rest = planned - n - doe_left
-        left = clock.seconds_left(doe_left, 1 + max(n - n_doe_planned, 0) // q,
-                                  -(-rest // q))
+        left = clock.iterations_left(1 + max(n - n_doe_planned, 0) // q,
+                                     -(-(planned - n) // q))
         if left is not None:
             text += f", about {_hms(left)} left"
         return text

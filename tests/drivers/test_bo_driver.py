@@ -515,7 +515,12 @@ def test_progress_lines_count_designs_failures_hypervolume_and_time_left(capfd):
     prob.run_driver()
     lines = [ln for ln in capfd.readouterr().err.splitlines() if " | " in ln]
     assert len(lines) == 9
-    assert "1/9 designs, 0 failed" in lines[0] and re.search(r"about \d+:\d\d:\d\d left", lines[0])
+    # the initial design's own time left, then (from the second iteration, once one
+    # iteration is timed) the budget's
+    assert "1/9 designs, 0 failed" in lines[0]
+    assert re.search(r"initial design about \d+:\d\d:\d\d left", lines[0])
+    assert "left" not in lines[6]
+    assert re.search(r", about \d+:\d\d:\d\d left", lines[7]) and "initial" not in lines[7]
     last = lines[-1]
     assert "9/9 designs, 0 failed" in last and "left" not in last
     hv = float(last.split("hypervolume ")[1].split(",")[0])
