@@ -46,18 +46,10 @@ _ELAPSED = re.compile(r"elapsed (\d+):(\d\d):(\d\d)")
 
 def proposals(folder: Path) -> list[dict[str, Any]]:
     """Driver records of a run: iteration, index, success and the recorded p_success."""
-    import openmdao.api as om
+    from daimyo_mdao.drivers.records import recorded_cases
 
-    from daimyo_mdao.drivers.records import MSG_KEY
-
-    reader = om.CaseReader(str(folder / "cases.sql"))
     rows = []
-    for cid in reader.list_cases("driver", recurse=False, out_stream=None):
-        case = reader.get_case(cid)
-        try:
-            info = json.loads(case.msg)[MSG_KEY]
-        except (TypeError, ValueError, KeyError):
-            continue
+    for case, info in recorded_cases(folder / "cases.sql"):
         p = (info.get("hyper") or {}).get("p_success")
         idx = int(info["index"])
         rows.append({"iteration": int(info["iteration"]), "index": idx,

@@ -33,18 +33,12 @@ import numpy as np
 
 def cases(folder: Path) -> dict[tuple[int, int], dict[str, Any]]:
     """Every driver case of a run folder by ``(iteration, index)``."""
-    import openmdao.api as om
+    from daimyo_mdao.drivers.records import recorded_cases
 
-    from daimyo_mdao.drivers.records import MSG_KEY
-
-    reader = om.CaseReader(str(folder / "cases.sql"))
     out = {}
-    for cid in reader.list_cases("driver", recurse=False, out_stream=None):
-        case = reader.get_case(cid)
-        try:
-            info = json.loads(case.msg)[MSG_KEY]
-        except (TypeError, ValueError, KeyError):
-            continue
+    for case, info in recorded_cases(folder / "cases.sql"):
+        if not info.get("complete", True):
+            continue                       # the run was stopped inside this evaluation
         out[(int(info["iteration"]), int(info["index"]))] = {
             "success": bool(case.success), "error": str(info.get("error", "")),
             "outputs": {k: np.asarray(case.outputs[k], dtype=float).ravel()
@@ -66,8 +60,10 @@ def differences(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
             out.append(f"{key} missing or of another shape")
         elif not np.array_equal(va, vb, equal_nan=True):
             with np.errstate(all="ignore"):
-                rel = np.nanmax(np.abs(vb - va) / np.maximum(np.abs(va), 1e-300))
-            out.append(f"{key} (largest relative difference {rel:.1e})")
+                rel = np.abs(vb - va) / np.maximum(np.abs(va), 1e-300)
+            rel = rel[np.isfinite(rel)]
+            out.append(f"{key} (largest relative difference {rel.max():.1e})" if rel.size
+                       else f"{key} (NaN in one of them)")
     return out
 
 

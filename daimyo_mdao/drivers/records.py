@@ -8,13 +8,15 @@ it and writes it into the recorded case's ``msg`` (:data:`MSG_KEY`), and
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["EvaluatedSet", "Record", "Task", "flatten", "is_feasible", "split_vector"]
+__all__ = ["EvaluatedSet", "Record", "Task", "flatten", "is_feasible", "recorded_cases",
+           "split_vector"]
 
 #: key of the driver's JSON object in a recorded case's ``msg``
 MSG_KEY = "daimyo_bo"
@@ -240,3 +242,32 @@ def msg_iteration(msg: str) -> int | None:
         return int(json.loads(msg)[MSG_KEY]["iteration"])
     except (TypeError, ValueError, KeyError):
         return None
+
+
+def recorded_cases(path: str | Path) -> Iterator[tuple[Any, dict[str, Any]]]:
+    """Yield each case of this driver in a recorder file with its driver information.
+
+    Parameters
+    ----------
+    path : str or Path
+        An OpenMDAO ``SqliteRecorder`` file (a run folder's ``cases.sql``).
+
+    Yields
+    ------
+    case : openmdao Case
+        A driver case whose ``msg`` holds :data:`MSG_KEY`, in the recorder's order.
+    info : dict
+        That ``msg``'s JSON object: ``iteration``, ``index``, ``mode``, ``hyper``,
+        ``error``, ... (an incomplete case, the run stopped inside it, has
+        ``complete`` False).
+    """
+    import openmdao.api as om
+
+    reader = om.CaseReader(str(path))
+    for cid in reader.list_cases("driver", recurse=False, out_stream=None):
+        case = reader.get_case(cid)
+        try:
+            info = json.loads(case.msg)[MSG_KEY]
+        except (TypeError, ValueError, KeyError):
+            continue
+        yield case, info
