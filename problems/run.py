@@ -368,6 +368,7 @@ def run_daimyo(
         if post is None:
             post = functools.partial(run_gap_post, problem=spec)
     t0 = time.perf_counter()
+    env = environment(processes=mpi.world_size())  # what runs, before a file may change
     # Set the problem up before anything is written: ``openmdao n2`` stops a script
     # after final_setup, and must not leave a half-made run folder behind.
     prob = builder(budget, seed)
@@ -394,7 +395,7 @@ def run_daimyo(
         prob.run_driver()  # every rank: the driver shares out the evaluations
     prob.cleanup()
     if mpi.is_root():  # rank 0 recorded every case; it alone writes and prints
-        _finish_run(folder, prob, baseline, budget, seed, post, t0, spec.mission_names)
+        _finish_run(folder, prob, baseline, budget, seed, post, t0, spec.mission_names, env)
     mpi.barrier()
     return 0
 
@@ -412,13 +413,18 @@ def _write_run_xdsm(folder: Path, missions: tuple[str, ...]) -> None:
 
 def _finish_run(folder: Path, prob: om.Problem, baseline: dict[str, Any], budget: Budget,
                 seed: int, post: Callable | None, t0: float,
-                missions: tuple[str, ...] = ()) -> None:
-    """Write summary.json and the plots of a finished run (rank 0 only under MPI)."""
+                missions: tuple[str, ...] = (), env: dict[str, Any] | None = None) -> None:
+    """Write summary.json and the plots of a finished run (rank 0 only under MPI).
+
+    ``env`` is :func:`~daimyo_mdao.environment.environment` as the run (or its resumed
+    part) started; None: taken now.
+    """
     summary = summarize(folder, wall_time_s=time.perf_counter() - t0)
     summary["missions"] = list(missions)
     summary["baseline"] = baseline
     summary["stop_reason"] = getattr(prob.driver, "stop_reason", "")
-    summary["environment"] = environment(processes=int(prob.comm.size))
+    summary["environment"] = (environment(processes=int(prob.comm.size)) if env is None
+                              else env)
     if post is not None:
         _progress("post-processing (reality gap of the baseline and the Pareto designs)")
         post(folder, summary, budget, seed)
