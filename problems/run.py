@@ -368,7 +368,8 @@ def run_daimyo(
         if post is None:
             post = functools.partial(run_gap_post, problem=spec)
     t0 = time.perf_counter()
-    env = environment(processes=mpi.world_size())  # what runs, before a file may change
+    # what runs, taken before a file may change (rank 0 writes it; git runs once)
+    env = environment(processes=mpi.world_size()) if mpi.is_root() else None
     # Set the problem up before anything is written: ``openmdao n2`` stops a script
     # after final_setup, and must not leave a half-made run folder behind.
     prob = builder(budget, seed)

@@ -122,3 +122,4 @@ def test_tiny_run_on_two_ranks_proposes_one_design_per_rank(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     # tiny: 3 Sobol designs, then 1 iteration of one proposal per process
     assert summary["n_evaluations"] == 3 + 2
+    assert summary["environment"]["processes"] == 2
