@@ -211,6 +211,15 @@ def report(folder: Path, log: Path | None, every: int) -> str:
              f"{sum(1 for r in rows if r['iteration'] == 0 and not r['success'])} failed",
              f"- proposals after it: {len(after)}, {sum(1 for r in after if not r['success'])} "
              f"failed ({100 * np.mean([not r['success'] for r in after]) if after else 0:.0f} %)"]
+    env = (summary or {}).get("environment")
+    if env:
+        code = env.get("daimyo_mdao") or {}
+        lines.append(
+            f"- environment: commit {code.get('commit') or 'unknown'}"
+            f"{' (modified)' if code.get('modified') else ''}, {env.get('processes')} "
+            f"process(es), {env.get('cpu')} ({', '.join(env.get('simd') or []) or 'no AVX'}), "
+            f"Python {env.get('python')}, " + ", ".join(
+                f"{k} {v}" for k, v in (env.get("packages") or {}).items() if v))
     for part, counts in stages(rows).items():
         if counts:
             lines.append(f"- failed {part} by stage: " + ", ".join(

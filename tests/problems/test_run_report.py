@@ -71,6 +71,8 @@ def test_report_of_a_recorded_run(tiny_run):
     row = next(line for line in text.splitlines() if line.startswith("| AR |"))
     assert float(row.split("|")[3]) == pytest.approx(1.1618**2 / 0.3294, rel=1e-3)
     assert "initial design: 3 designs" in text
+    env = next(line for line in text.splitlines() if line.startswith("- environment:"))
+    assert f"numpy {np.__version__}" in env and "1 process(es)" in env
     hv = [line for line in text.splitlines() if line.startswith("| 2 |")]
     assert hv and np.isfinite(float(hv[0].split("|")[2]))
 
@@ -92,6 +94,7 @@ def test_report_of_a_run_that_has_not_finished(tiny_run, tmp_path):
     assert [line for line in full if line.startswith("- initial design")] == \
         [line for line in text.splitlines() if line.startswith("- initial design")]
     assert "| quantity |" not in text and "Hypervolume" not in text
+    assert "- environment:" not in text             # recorded with the summary only
 
 
 def test_sobol_designs_are_the_runs_initial_design(tiny_run):
