@@ -42,15 +42,43 @@ class RunClock:
         self.iterations: list[tuple[int, float]] = []
 
     def initial_design(self, designs: int, seconds: float) -> None:
-        """Set the initial design's progress: designs evaluated in this run, wall time."""
+        """Set the initial design's progress.
+
+        Parameters
+        ----------
+        designs : int
+            Designs of the initial design evaluated in this run (a resumed run's
+            recorded ones not counted).
+        seconds : float
+            Wall time of this run so far [s].
+        """
         self.doe_designs, self.doe_seconds = int(designs), float(seconds)
 
     def iteration(self, t: int, seconds: float) -> None:
-        """Add iteration ``t``'s wall time (planning, evaluation and waiting)."""
+        """Add one iteration's wall time.
+
+        Parameters
+        ----------
+        t : int
+            The iteration's number (1, 2, ...).
+        seconds : float
+            Its wall time: planning, evaluations and the wait for the slowest [s].
+        """
         self.iterations.append((int(t), float(seconds)))
 
     def initial_design_left(self, designs_left: int) -> float | None:
-        """Estimated wall time of the initial design's last ``designs_left`` designs."""
+        """Return the estimated wall time of the initial design's remaining designs.
+
+        Parameters
+        ----------
+        designs_left : int
+            Designs of the initial design still to evaluate.
+
+        Returns
+        -------
+        float or None
+            Seconds; None before any design of it was timed.
+        """
         if designs_left <= 0:
             return 0.0
         if self.doe_designs == 0:
@@ -58,7 +86,20 @@ class RunClock:
         return designs_left * self.doe_seconds / self.doe_designs
 
     def iterations_left(self, first: int, count: int) -> float | None:
-        """Estimated wall time of iterations ``first .. first + count - 1`` (None: untimed)."""
+        """Return the estimated wall time of the iterations still in the budget.
+
+        Parameters
+        ----------
+        first : int
+            The next iteration's number.
+        count : int
+            Iterations left (``first .. first + count - 1``).
+
+        Returns
+        -------
+        float or None
+            Seconds; None before any iteration was timed.
+        """
         if count <= 0:
             return 0.0
         if not self.iterations:
