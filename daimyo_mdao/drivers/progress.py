@@ -1,17 +1,15 @@
 """The time a BO run has left: the initial design and the iterations timed apart.
 
 The two phases of a run cost differently per design. The initial design is dealt
-out to every model group at once and most of its designs fail early and cheaply
-(in the paper-budget run 64 % of them, at a fifth of the time of a successful
-one); an iteration waits for its planning (the surrogate fits and the acquisition,
-which grow with the data) and for the slowest of its designs, most of which
-succeed, and the designs the optimiser proposes are not those of the initial
-design. A rate of designs per second measured over the initial design and carried
-over to the iterations therefore promises a fraction of the real time (on the
-paper budget a third), and no measurement of the initial design predicts the
-iterations well (its successful designs took 26 s on average there, the proposals'
-33 s, and the planning grew from 2 to 20 s per iteration). :class:`RunClock`
-keeps the phases apart:
+out to every model group at once, and in the tail-sitter's design space most of its
+designs fail early and cheaply; an iteration waits for its planning (the surrogate
+fits and the acquisition, which grow with the data) and for the slowest of its
+designs, most of which succeed, and the designs the optimiser proposes are not those
+of the initial design. A rate of designs per second measured over the initial design
+and carried over to the iterations therefore promises a fraction of the real time,
+and no measurement of the initial design predicts the iterations well (the README's
+"The paper budget's reference run" gives the numbers). :class:`RunClock` keeps the
+phases apart:
 
 * while the initial design runs, its own remaining designs at its wall time per
   design so far (the progress line says so: "initial design about ... left");
