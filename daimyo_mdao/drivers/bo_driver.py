@@ -391,8 +391,8 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
         doe_left = max(n_doe_planned - n_doe, 0)
         if doe_left:
             # the iterations are not timed yet: what the initial design has left
-            clock.initial_design(n_doe - getattr(self, "_run_n_resumed_doe", 0), elapsed)
-            left = clock.initial_design_left(doe_left)
+            left = clock.initial_design_left(
+                n_doe - getattr(self, "_run_n_resumed_doe", 0), elapsed, doe_left)
             if left is not None:
                 text += f", initial design about {_hms(left)} left"
             return text

@@ -35,22 +35,7 @@ class RunClock:
     """Wall times of a run's phases and the time left (see the module notes)."""
 
     def __init__(self) -> None:
-        self.doe_seconds = 0.0
-        self.doe_designs = 0
         self.iterations: list[tuple[int, float]] = []
-
-    def initial_design(self, designs: int, seconds: float) -> None:
-        """Set the initial design's progress.
-
-        Parameters
-        ----------
-        designs : int
-            Designs of the initial design evaluated in this run (a resumed run's
-            recorded ones not counted).
-        seconds : float
-            Wall time of this run so far [s].
-        """
-        self.doe_designs, self.doe_seconds = int(designs), float(seconds)
 
     def iteration(self, t: int, seconds: float) -> None:
         """Add one iteration's wall time.
@@ -64,24 +49,30 @@ class RunClock:
         """
         self.iterations.append((int(t), float(seconds)))
 
-    def initial_design_left(self, designs_left: int) -> float | None:
+    @staticmethod
+    def initial_design_left(done: int, seconds: float, designs_left: int) -> float | None:
         """Return the estimated wall time of the initial design's remaining designs.
 
         Parameters
         ----------
+        done : int
+            Designs of the initial design evaluated in this run (a resumed run's
+            recorded ones not counted).
+        seconds : float
+            Wall time of this run so far [s].
         designs_left : int
             Designs of the initial design still to evaluate.
 
         Returns
         -------
         float or None
-            Seconds; None before any design of it was timed.
+            Seconds; None before any design of it was evaluated in this run.
         """
         if designs_left <= 0:
             return 0.0
-        if self.doe_designs == 0:
+        if done <= 0:
             return None
-        return designs_left * self.doe_seconds / self.doe_designs
+        return designs_left * float(seconds) / done
 
     def iterations_left(self, first: int, count: int) -> float | None:
         """Return the estimated wall time of the iterations still in the budget.

@@ -8,16 +8,15 @@ from daimyo_mdao.drivers.progress import TREND_FROM, RunClock
 
 def test_nothing_timed_gives_no_estimate():
     clock = RunClock()
-    assert clock.initial_design_left(5) is None
+    assert clock.initial_design_left(0, 3.0, 5) is None
     assert clock.iterations_left(1, 3) is None
-    assert clock.initial_design_left(0) == 0.0 and clock.iterations_left(1, 0) == 0.0
+    assert clock.initial_design_left(0, 3.0, 0) == 0.0 and clock.iterations_left(1, 0) == 0.0
 
 
 def test_initial_design_at_its_own_wall_time_per_design():
-    clock = RunClock()
-    clock.initial_design(4, 40.0)          # e.g. two groups: 4 designs in 40 s of wall time
-    assert clock.initial_design_left(6) == pytest.approx(60.0)
-    assert clock.iterations_left(1, 3) is None   # the iterations are not timed by it
+    # e.g. two groups: 4 designs in 40 s of wall time, 6 to go
+    assert RunClock.initial_design_left(4, 40.0, 6) == pytest.approx(60.0)
+    assert RunClock().iterations_left(1, 3) is None   # the iterations are not timed by it
 
 
 def test_iterations_at_their_mean_then_their_rising_trend():
