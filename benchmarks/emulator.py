@@ -24,9 +24,11 @@ well.
 ``--hf`` also measures the HF emulator the way a design evaluation flies it,
 side by side with the previous path in the same run: the reference path sums the
 kriging surrogates with NumPy's passes (``EmulatorSettings(kriging_kernel="numpy")``, what
-every evaluation flew before the compiled kernel), the new path the default
-compiled kernel (:mod:`~daimyo_mdao.components.aero.kriging_kernel`). Both fly
-the same flights; the physics check flies 128 flights (4 missions x 8 samples x 4
+every evaluation flew before the compiled kernel) and runs the controller's NumPy form
+(``CascadedController(kernel="numpy")``), the new path the default compiled kernel
+(:mod:`~daimyo_mdao.components.aero.kriging_kernel`) and the compiled controller loop
+(:mod:`~daimyo_mdao.components.flight.controller_kernel`, the same commands bit for bit).
+Both fly the same flights; the physics check flies 128 flights (4 missions x 8 samples x 4
 gain sets) of the baseline and of the paper run's first Sobol design on both
 paths and compares the thrust integral of every flight and the set of crashed
 flights. ``--json`` prints one JSON object (``hf_steps_per_s``,
@@ -123,15 +125,16 @@ def hf_comparison(n_samples, n_gain_sets):
     from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
 
     paths = {"reference": EmulatorSettings(kriging_kernel="numpy"), "new": EmulatorSettings()}
-    out = {"reference_path": "kriging sums in NumPy passes",
-           "new_path": "kriging sums in the compiled kernel"}
+    out = {"reference_path": "kriging sums and controller in NumPy passes",
+           "new_path": "kriging sums and controller in compiled loops"}
     checks = []
     for name in ("baseline", "sobol0"):
         print(f"[HF] {name}: AVL surrogates and references ...")
         aero, geo, coeffs, refs = _hf_design(name)
-        ctrl = CascadedController(coeffs, **trim_kwargs(aero))
+        ctrls = {k: CascadedController(coeffs, kernel="numpy" if k == "reference" else "auto",
+                                       **trim_kwargs(aero)) for k in paths}
         ems = {k: Emulator(KrigingAeroModel(aero.surrogates, kernel=v.kriging_kernel),
-                           Airframe.from_geometry(geo), ctrl, Disturbances(), settings=v)
+                           Airframe.from_geometry(geo), ctrls[k], Disturbances(), settings=v)
                for k, v in paths.items()}
         out["kernel_new"] = ems["new"].aero.kernel
         if name == "baseline":

@@ -93,6 +93,7 @@ from daimyo_mdao.components.attitude import (
 )
 from daimyo_mdao.components.constants import PAPER_LIMITS, ActuatorLimits, G
 from daimyo_mdao.components.design import GAIN_NAMES, GAINS
+from daimyo_mdao.components.flight import controller_kernel
 from daimyo_mdao.components.flight.emulator_types import Measurement
 from daimyo_mdao.components.flight.reference_grid import ReferenceSample
 from daimyo_mdao.components.trajectory.flat_maps import (
@@ -241,6 +242,11 @@ class CascadedController:
         aero block); 0 (default): constant trim ``elevon_trim``.
     limits : ActuatorLimits
         Saturation of the commands (the vehicle's input limits).
+    kernel : {"auto", "numpy"}
+        How :meth:`command` runs: the compiled loop over the flights
+        (:mod:`~daimyo_mdao.components.flight.controller_kernel`, the same commands bit for
+        bit, several times faster) where Numba is installed (``"auto"``), or the NumPy
+        passes (``"numpy"``, the reference form).
     """
 
     #: Airspeeds [m/s] between which the trim schedule fades in.
@@ -249,7 +255,9 @@ class CascadedController:
     def __init__(self, model: LFCoefficients, dt: float = 0.01,
                  settings: ControllerSettings | None = None, elevon_trim: float = 0.0,
                  trim_alpha: float = 0.0, trim_slope: float = 0.0,
-                 limits: ActuatorLimits = PAPER_LIMITS):
+                 limits: ActuatorLimits = PAPER_LIMITS, kernel: str = "auto"):
+        if kernel not in ("auto", "numpy"):
+            raise BadInputError(f"controller kernel must be 'auto' or 'numpy', got {kernel!r}")
         self.model = model
         self.limits = limits
         self._u_lo, self._u_hi = limits.lower[:, None], limits.upper[:, None]
@@ -263,6 +271,18 @@ class CascadedController:
             if not np.isfinite(v):
                 raise BadInputError(f"controller {name} must be finite, got {v}")
         self._inertia = np.array([model.I_xx, model.I_yy, model.I_zz])[:, None]
+        self.kernel = "compiled" if kernel == "auto" and controller_kernel.AVAILABLE else "numpy"
+        st = self.settings
+        self._model_row = np.array([float(getattr(model, f))
+                                    for f in controller_kernel.MODEL_FIELDS])
+        self._settings_row = np.array([
+            self.dt, float(st.delay_compensation), float(st.use_air_data),
+            st.min_forward_speed, st.max_integral_acc, st.max_feedback_acc,
+            st.max_integral_ang_acc, self.elevon_trim, self.trim_alpha, self.trim_slope,
+            self.TRIM_FADE_SPEEDS[0], self.TRIM_FADE_SPEEDS[1], self.limits.elevon, G],
+            dtype=float)
+        self._u_lo_row = np.ascontiguousarray(limits.lower, dtype=float)
+        self._u_hi_row = np.ascontiguousarray(limits.upper, dtype=float)
 
     def trim_deflection(self, v_loc: np.ndarray) -> np.ndarray:
         """Symmetric elevon trim ``(n,)`` of the trim schedule at a body-frame air velocity.
@@ -431,6 +451,8 @@ class CascadedController:
         ndarray
             ``(4, n)`` command ``(T1, T2, delta1, delta2)``.
         """
+        if self.kernel == "compiled":
+            return self._command_compiled(meas, ref, ref_next, gains, state)
         c = self.model
         st = self.settings
         dt = self.dt
@@ -511,4 +533,22 @@ class CascadedController:
         state["u_applied"][...] = sat
         state["trim"][...] = trim
         return sat
+
+    def _command_compiled(self, meas: Measurement, ref: ReferenceSample,
+                          ref_next: ReferenceSample, gains: np.ndarray,
+                          state: dict[str, np.ndarray]) -> np.ndarray:
+        """:meth:`command` by the compiled loop (the same numbers, bit for bit)."""
+        r = ref_next if self.settings.delay_compensation else ref
+        f = np.asarray
+        out = np.empty((4, gains.shape[1]))
+        controller_kernel.command_rows(
+            f(meas.p, dtype=float), f(meas.R, dtype=float), f(meas.v, dtype=float),
+            f(meas.omega, dtype=float), f(meas.v_air, dtype=float),
+            f(r.p, dtype=float), f(r.q, dtype=float), f(r.v, dtype=float),
+            f(r.omega, dtype=float), f(r.acc, dtype=float), f(r.omega_dot, dtype=float),
+            f(gains, dtype=float), state["gamma_p"], state["gamma_q"], state["phi"],
+            state["theta"], state["u_applied"], state["trim"], state["sat_thrust"],
+            state["sat_elevon"], state["acc_limited"], self._model_row, self._settings_row,
+            self._u_lo_row, self._u_hi_row, out)
+        return out
 

@@ -118,4 +118,11 @@ class FailureClassifier:
         x = np.atleast_2d(np.asarray(x, dtype=float))
         if self.model_ is None:
             return np.full(x.shape[0], self.constant_)
-        return self.model_.predict_proba(x)[:, self._success_column]
+        if x.ndim == 2 and x.shape[1] == self.model_.n_features_in_ and np.isfinite(x).all():
+            # the binary Laplace estimator itself: the same numbers as the wrapper's
+            # predict_proba, without its input validation (which repeats the checks above
+            # and is about half of a prediction's time inside the acquisition's optimiser)
+            proba = self.model_.base_estimator_.predict_proba(x)
+        else:                                  # let scikit-learn explain what is wrong
+            proba = self.model_.predict_proba(x)
+        return proba[:, self._success_column]

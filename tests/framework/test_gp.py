@@ -163,6 +163,22 @@ def test_classifier_learns_a_failure_disk():
     assert clf.predict(np.array([[0.05, 0.95]]))[0] > 0.6
 
 
+def test_classifier_prediction_is_scikit_learns_bit_for_bit():
+    # predict skips the wrapper's input validation; the numbers must not change
+    rng = np.random.default_rng(4)
+    x = rng.random((60, 3))
+    clf = FailureClassifier().fit(x, x[:, 0] + 0.3 * x[:, 1] > 0.6)
+    grid = rng.random((500, 3))
+    p = clf.predict(grid)
+    ref = clf.model_.predict_proba(grid)[:, clf._success_column]
+    np.testing.assert_array_equal(p.view(np.int64), ref.view(np.int64))
+    assert 0.0 < p.min() < 0.5 < p.max() < 1.0
+    with pytest.raises(ValueError, match="NaN"):      # scikit-learn's own message
+        clf.predict(np.array([[0.1, np.nan, 0.3]]))
+    with pytest.raises(ValueError, match="features"):
+        clf.predict(rng.random((4, 2)))
+
+
 def test_classifier_with_one_class_is_constant():
     x = np.random.default_rng(3).random((10, 3))
     assert np.all(FailureClassifier().fit(x, np.ones(10, bool)).predict(x) == 1.0)
