@@ -4,9 +4,12 @@ Evaluates the baseline and a few Sobol designs of the design space through the
 whole inner loop (``run_model`` of the assembled problem, i.e. exactly what
 the outer BO does per design) for a budget (default: ``paper``), timing every
 top-level block, and extrapolates the whole run: (DoE + iterations) designs,
-serial and on two ranks. ``--kernels numpy auto`` times the same designs once per
-kriging kernel of the emulator (``EmulatorSettings.kriging_kernel``: ``numpy`` is the
-path before the compiled kernel) in the same run and prints the ratio.
+serial and on two ranks. ``--kernels numpy numpy-controller auto`` times the same designs
+once per path of the emulator in the same run and prints the ratios: ``auto`` the default
+compiled loops (kriging sums and controller), ``numpy-controller`` the compiled kriging
+kernel with the controller's NumPy form (``CascadedController(kernel="numpy")``, the same
+commands bit for bit), ``numpy`` both NumPy forms (``EmulatorSettings.kriging_kernel =
+"numpy"`` as well: the path before either compiled loop).
 
     python benchmarks/design_evaluation.py [--budget paper|quick|FILE] [--designs N]
         [--kernels auto]
@@ -29,20 +32,36 @@ from daimyo_mdao.problems.daimyo_tailsitter import build_problem, set_design
 
 
 def time_designs(budget: Budget, designs: list[dict], kernel: str) -> list[float]:
-    """Evaluate the designs with one kriging kernel; print the block shares; return times."""
+    """Evaluate the designs on one emulator path; print the block shares; return times."""
     import dataclasses
 
+    from daimyo_mdao.components.flight.controller import CascadedController
     from daimyo_mdao.problems import evaluation
 
+    kriging = "numpy" if kernel == "numpy" else "auto"
+    controller = "auto" if kernel == "auto" else "numpy"
     original = evaluation.emulator_settings
+    init = CascadedController.__init__
+
+    def init_with_kernel(self, *args, **kwargs):
+        kwargs.setdefault("kernel", controller)
+        init(self, *args, **kwargs)
+
     evaluation.emulator_settings = lambda problem: dataclasses.replace(
-        original(problem), kriging_kernel=kernel)
+        original(problem), kriging_kernel=kriging)
+    CascadedController.__init__ = init_with_kernel
     try:
         prob = build_problem(budget, seed=0, verbose=False)
         prob.setup()
         prob.final_setup()
+        return _time_designs(prob, designs, budget, kernel)
     finally:
         evaluation.emulator_settings = original
+        CascadedController.__init__ = init
+
+
+def _time_designs(prob, designs: list[dict], budget: Budget, kernel: str) -> list[float]:
+    """Evaluate the designs on a built problem; print the block shares; return times."""
     times: dict[str, list[float]] = defaultdict(list)
     current: dict[str, float] = {}
     for sub in prob.model.system_iter(recurse=False):
@@ -59,7 +78,7 @@ def time_designs(budget: Budget, designs: list[dict], kernel: str) -> list[float
 
         sub._solve_nonlinear = timed
     totals, ok = [], []
-    print(f"kriging kernel {kernel}:")
+    print(f"emulator path {kernel}:")
     for k, d in enumerate(designs):
         current.clear()
         set_design(prob, d)
@@ -77,7 +96,7 @@ def time_designs(budget: Budget, designs: list[dict], kernel: str) -> list[float
             times[name].append(t)
         print(f"design {k}: {total:7.1f} s  {status}")
     mean = float(np.mean(totals))
-    print(f"\nbudget {budget.name}, kernel {kernel}: mean time per design evaluation "
+    print(f"\nbudget {budget.name}, path {kernel}: mean time per design evaluation "
           f"{mean:.1f} s ({sum(ok)} of {len(ok)} flew)")
     print(f"{'block':<14} {'mean [s]':>9} {'share':>7}")
     grand = sum(sum(v) for v in times.values())
@@ -99,8 +118,9 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--budget", default="paper")
     p.add_argument("--designs", type=int, default=4, help="designs timed (baseline + Sobol)")
-    p.add_argument("--kernels", nargs="+", default=["auto"], choices=["auto", "numpy"],
-                   help="kriging kernels to time, in this order, on the same designs")
+    p.add_argument("--kernels", nargs="+", default=["auto"],
+                   choices=["auto", "numpy-controller", "numpy"],
+                   help="emulator paths to time, in this order, on the same designs")
     args = p.parse_args()
     budget = Budget.named(args.budget)
     warnings.simplefilter("ignore")
