@@ -10,6 +10,10 @@ iteration's random stream, and prints the time of each part and whether the prop
 log acquisition equals the recorded one (a replan of the same code reproduces the run).
 
     python benchmarks/planning.py /work/runs/paper3 --iteration 200
+    .venv/bin/mpiexec -n 2 python benchmarks/planning.py /work/runs/paper3 --iteration 200
+
+Under ``mpiexec -n 2`` the other rank fits the failure classifier while rank 0 fits the
+objective surrogates, as in a run (:mod:`daimyo_mdao.mpi_pool`).
 
 For a run of the paper's tail-sitter (no constraints); set ``OMP_NUM_THREADS=1`` as the
 run did.
@@ -18,6 +22,7 @@ run did.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -78,6 +83,8 @@ def replan(folder: Path, iteration: int, seed: int | None = None,
     from daimyo_mdao.drivers.acquisition_optimizer import DifferentialEvolutionMaximizer
     from daimyo_mdao.drivers.proposals import ProposalContext, SurrogateProposal
     from daimyo_mdao.drivers.settings import BOSettings
+    from daimyo_mdao.mpi import world_comm
+    from daimyo_mdao.mpi_pool import call_on_root_with_helpers
     from daimyo_mdao.surrogates.classifier import FailureClassifier
     from daimyo_mdao.surrogates.gp import KrigingSurrogate
     from daimyo_mdao.threads import blas_limit
@@ -98,19 +105,24 @@ def replan(folder: Path, iteration: int, seed: int | None = None,
     context = ProposalContext(dim=dim, con_lower=np.zeros(0), con_upper=np.zeros(0),
                               iteration=iteration, warm=warm,
                               space_filling=lambda count: np.full((count, dim), 0.5))
-    totals: dict[str, float] = {}
+    totals: dict[str, float] = {"surrogate fits": 0.0, "classifier fit": 0.0,
+                                "acquisition": 0.0}
     undo = [_timed(KrigingSurrogate, "fit", totals, "surrogate fits"),
             _timed(FailureClassifier, "fit", totals, "classifier fit"),
             _timed(DifferentialEvolutionMaximizer, "maximize", totals, "acquisition")]
+    def plan_once(pool: Any = None) -> tuple[Any, float]:
+        """One planning; under MPI the other ranks take fits, as in a run (mpi_pool)."""
+        totals.update({"surrogate fits": 0.0, "classifier fit": 0.0, "acquisition": 0.0})
+        ctx = dataclasses.replace(context, map=None if pool is None else pool.map)
+        t0 = time.perf_counter()
+        plan = SurrogateProposal().propose(
+            before, len(mine), np.random.default_rng([seed, iteration]), ctx)
+        return plan, time.perf_counter() - t0
+
     try:
         with blas_limit(BOSettings().blas_threads):
             for _ in range(max(1, repeat)):
-                totals.update({"surrogate fits": 0.0, "classifier fit": 0.0,
-                               "acquisition": 0.0})
-                t0 = time.perf_counter()
-                plan = SurrogateProposal().propose(
-                    before, len(mine), np.random.default_rng([seed, iteration]), context)
-                seconds = time.perf_counter() - t0
+                plan, seconds = call_on_root_with_helpers(world_comm(), plan_once)
     finally:
         for u in undo:
             u()
@@ -128,6 +140,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeat", type=int, default=2, help="plannings, the last one timed")
     args = p.parse_args(argv)
     res = replan(args.folder, args.iteration, repeat=args.repeat)
+    from daimyo_mdao.mpi import is_root, world_size
+
+    if not is_root():
+        return 0
+    if world_size() > 1:
+        print(f"{world_size()} MPI processes: the other ranks fit some of the surrogates "
+              "(their fits are not in the parts below)")
     print(f"iteration {args.iteration} replanned from {res['n_records']} evaluations in "
           f"{res['seconds']:.2f} s: " + ", ".join(f"{k} {v:.2f} s"
                                                   for k, v in res["parts"].items()))

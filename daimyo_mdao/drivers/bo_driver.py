@@ -103,7 +103,7 @@ from daimyo_mdao.drivers.records import (
 from daimyo_mdao.drivers.resume import Resume
 from daimyo_mdao.drivers.settings import BOSettings
 from daimyo_mdao.drivers.stop_rule import STOP_RULES, StopRule
-from daimyo_mdao.mpi import call_on_root
+from daimyo_mdao.mpi_pool import RankPool, call_on_root_with_helpers
 from daimyo_mdao.pareto import hypervolume, hypervolume_history, non_dominated, run_reference_point
 from daimyo_mdao.threads import blas_limit
 
@@ -501,7 +501,8 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
             # under MPI rank 0 plans and broadcasts (an exception there is raised everywhere)
             comm = self._problem_comm if self._n_groups > 1 else None
             with blas_limit(self.options["settings"].blas_threads):
-                plan = call_on_root(comm, self._plan, t, before, warm, planned)
+                # the waiting ranks fit some of the surrogates meanwhile (mpi_pool)
+                plan = call_on_root_with_helpers(comm, self._plan, t, before, warm, planned)
             lead = float(plan.log_acq[0])
             if plan.mode in IMPROVEMENT_MODES and self._stop.update(
                     lead, plan.scale, self._front_measure(before)):
@@ -535,14 +536,17 @@ class DaimyoBODriver(DesignSpace, MPIDealing, Resume, Driver):
             batch_strategy=self.options["batch_strategy"], ref_point=self.options["ref_point"])
 
     def _plan(self, t: int, records: list[Record], warm: dict[str, Any] | None,
-              planned: int) -> Plan:
-        """Proposals of iteration ``t`` from the records of earlier iterations."""
+              planned: int, pool: RankPool | None = None) -> Plan:
+        """Proposals of iteration ``t`` from the records of earlier iterations.
+
+        ``pool``: the waiting MPI ranks, which take some of the surrogate fits.
+        """
         rng = np.random.default_rng([self.options["seed"], t])
         start = self._n_initial() + (t - 1) * self._q
         context = ProposalContext(
             dim=self._dim, con_lower=self._con_lower, con_upper=self._con_upper,
             iteration=t, warm=warm, space_filling=lambda count: self._sobol(start, count),
-            msginfo=self.msginfo)
+            msginfo=self.msginfo, map=None if pool is None else pool.map)
         plan = self._strategy.propose(records, planned, rng, context)
         if not isinstance(plan, Plan) or np.shape(plan.points) != (planned, self._dim):
             raise TypeError(f"{self.msginfo}: the proposal strategy must return a Plan of "

@@ -117,6 +117,11 @@ class ProposalContext:
         Sobol sequence that follow the initial design for this iteration.
     msginfo : str
         The driver's name, for error messages.
+    map : callable or None
+        ``map(fn, items) -> [fn(item) for item in items]`` for independent tasks (the
+        surrogate fits) that other MPI ranks may compute while this one does the rest
+        (:meth:`~daimyo_mdao.mpi_pool.RankPool.map`: the same results bit for bit);
+        None: compute them here.
     """
 
     dim: int
@@ -126,6 +131,7 @@ class ProposalContext:
     warm: dict[str, Any] | None
     space_filling: Callable[[int], np.ndarray]
     msginfo: str = "DaimyoBODriver"
+    map: Callable[[Callable[[Any], Any], Sequence[Any]], list] | None = None
 
     def is_feasible(self, g: np.ndarray | None) -> bool:
         """Whether driver-scaled constraint values ``g`` lie within the bounds."""
@@ -253,21 +259,22 @@ class SurrogateProposal(ProposalStrategy):
         feas = np.array([context.is_feasible(r.g) for r in records if r.success], dtype=bool)
         warm_obj = (warm or {}).get("obj") or [None] * y_ok.shape[1]
         warm_con = (warm or {}).get("con") or [None] * g_ok.shape[1]
-        obj_models = [
-            self._new_surrogate().fit(u_ok, y_ok[:, k], _hyper(warm_obj, k))
-            for k in range(y_ok.shape[1])
-        ]
-        con_models = [
-            self._new_surrogate().fit(u_ok, g_ok[:, k], _hyper(warm_con, k))
-            for k in range(g_ok.shape[1])
-        ]
+        # the fits are independent: under MPI the waiting ranks take some of them
+        # (context.map), the classifier last in the list, as it is usually the largest
+        fits = [(self._new_surrogate, (u_ok, y_ok[:, k], _hyper(warm_obj, k)))
+                for k in range(y_ok.shape[1])]
+        fits += [(self._new_surrogate, (u_ok, g_ok[:, k], _hyper(warm_con, k)))
+                 for k in range(g_ok.shape[1])]
+        if not np.all(ok):
+            fits.append((self._new_classifier, (u_all, ok)))
+        models = (context.map or _serial_map)(_fit, fits)
+        obj_models = models[:y_ok.shape[1]]
+        con_models = models[y_ok.shape[1]:y_ok.shape[1] + g_ok.shape[1]]
+        classifier = None if np.all(ok) else models[-1]
         hyper = {
             "obj": [m.hyperparameters_.to_dict() for m in obj_models],
             "con": [m.hyperparameters_.to_dict() for m in con_models],
         }
-        classifier = None
-        if not np.all(ok):
-            classifier = self._new_classifier().fit(u_all, ok)
         optimizer = self.optimizer or DifferentialEvolutionMaximizer()
 
         n_obj = y_ok.shape[1]
@@ -345,6 +352,16 @@ class SurrogateProposal(ProposalStrategy):
                                and np.all(g_arr <= context.con_upper)):
             feas_u = np.vstack([feas_u, xb])
         return new_obj, new_con, feas_u
+
+
+def _fit(task: tuple) -> Any:
+    """Fit one model: ``(factory, fit arguments)`` (a task of ``context.map``)."""
+    factory, args = task
+    return factory().fit(*args)
+
+
+def _serial_map(fn: Callable[[Any], Any], items: Sequence[Any]) -> list:
+    return [fn(item) for item in items]
 
 
 def _hyper(items: list, k: int) -> GPHyperparameters | None:
