@@ -138,8 +138,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("folder", type=Path, help="run folder (holds cases.sql and run.json)")
     p.add_argument("--iteration", type=int, required=True, help="the iteration to replan")
     p.add_argument("--repeat", type=int, default=2, help="plannings, the last one timed")
+    p.add_argument("--seed", type=int, default=None, help="the run's seed (default: run.json's)")
     args = p.parse_args(argv)
-    res = replan(args.folder, args.iteration, repeat=args.repeat)
+    res = replan(args.folder, args.iteration, seed=args.seed, repeat=args.repeat)
     from daimyo_mdao.mpi import is_root, world_size
 
     if not is_root():

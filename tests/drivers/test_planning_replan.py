@@ -8,9 +8,12 @@ must not (the iteration's random stream is part of what is replayed).
 
 import subprocess
 import sys
+from importlib.util import find_spec
 from pathlib import Path
 
 import pytest
+
+from daimyo_mdao.mpi_runtime import launcher_command, launcher_env
 
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "benchmarks"))
@@ -47,3 +50,18 @@ def test_the_initial_design_is_not_planned(branin_run):
         planning.replan(branin_run, 0, seed=3)
     with pytest.raises(ValueError, match="no case of iteration 9"):
         planning.replan(branin_run, 9, seed=3)
+
+
+@pytest.mark.mpi
+def test_replan_on_two_ranks_gives_the_same_proposals(branin_run):
+    # under mpiexec the other rank fits the failure classifier (daimyo_mdao/mpi_pool.py)
+    if find_spec("mpi4py") is None:
+        pytest.skip("mpi4py not installed (make test installs it)")
+    cmd = launcher_command(2) + [sys.executable, str(REPO / "benchmarks" / "planning.py"),
+                                 str(branin_run), "--iteration", "3", "--seed", "3",
+                                 "--repeat", "1"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300,
+                          env=launcher_env())
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "2 MPI processes" in proc.stdout
+    assert "the same" in proc.stdout and "DIFFERENT" not in proc.stdout
