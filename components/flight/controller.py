@@ -133,6 +133,10 @@ def gains_array(gains: Any) -> np.ndarray:
     return arr
 
 
+#: The controller state's arrays in the order of ``controller_kernel.command_rows``.
+_STATE_KEYS: tuple[str, ...] = ("gamma_p", "gamma_q", "phi", "theta", "u_applied", "trim",
+                                "sat_thrust", "sat_elevon", "acc_limited")
+
 #: Aero-block scalars that set the controller's elevon trim schedule (:func:`trim_kwargs`).
 TRIM_INPUTS: tuple[str, ...] = ("delta_star", "alpha_star", "incidence", "trim_slope")
 
@@ -537,18 +541,24 @@ class CascadedController:
     def _command_compiled(self, meas: Measurement, ref: ReferenceSample,
                           ref_next: ReferenceSample, gains: np.ndarray,
                           state: dict[str, np.ndarray]) -> np.ndarray:
-        """:meth:`command` by the compiled loop (the same numbers, bit for bit)."""
+        """:meth:`command` by the compiled loop (the same numbers, bit for bit).
+
+        Every array goes in C-contiguous (views are copied, and the state's copies
+        written back), so the loop is compiled for one signature only.
+        """
         r = ref_next if self.settings.delay_compensation else ref
-        f = np.asarray
+        c = np.ascontiguousarray
+        st = {k: c(state[k], dtype=float) for k in _STATE_KEYS}
         out = np.empty((4, gains.shape[1]))
         controller_kernel.command_rows(
-            f(meas.p, dtype=float), f(meas.R, dtype=float), f(meas.v, dtype=float),
-            f(meas.omega, dtype=float), f(meas.v_air, dtype=float),
-            f(r.p, dtype=float), f(r.q, dtype=float), f(r.v, dtype=float),
-            f(r.omega, dtype=float), f(r.acc, dtype=float), f(r.omega_dot, dtype=float),
-            f(gains, dtype=float), state["gamma_p"], state["gamma_q"], state["phi"],
-            state["theta"], state["u_applied"], state["trim"], state["sat_thrust"],
-            state["sat_elevon"], state["acc_limited"], self._model_row, self._settings_row,
-            self._u_lo_row, self._u_hi_row, out)
+            c(meas.p, dtype=float), c(meas.R, dtype=float), c(meas.v, dtype=float),
+            c(meas.omega, dtype=float), c(meas.v_air, dtype=float),
+            c(r.p, dtype=float), c(r.q, dtype=float), c(r.v, dtype=float),
+            c(r.omega, dtype=float), c(r.acc, dtype=float), c(r.omega_dot, dtype=float),
+            c(gains, dtype=float), *(st[k] for k in _STATE_KEYS), self._model_row,
+            self._settings_row, self._u_lo_row, self._u_hi_row, out)
+        for k in _STATE_KEYS:
+            if st[k] is not state[k]:
+                state[k][...] = st[k]
         return out
 
