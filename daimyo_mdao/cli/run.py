@@ -31,7 +31,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``run`` and ``ablation``."""
     p.add_argument("--budget", default=None, metavar=BUDGET_METAVAR,
                    help="tiny (smoke test: a few minutes), quick (the default without "
-                        "--problem: 4-6 minutes; make run flies it on 2 MPI processes), "
+                        "--problem: 5-7 minutes on 2 MPI processes, as make run flies it), "
                         "paper (the paper's settings: hours), problem (the problem file's "
                         "[budget], the default with --problem) or a TOML file of Budget "
                         "fields")
