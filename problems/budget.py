@@ -7,9 +7,9 @@ A budget fixes every knob that trades run time for fidelity. Three are named
     Smoke tests: 3 Sobol designs and one BO iteration, 2 Monte Carlo samples (a few
     minutes on 2 cores; not a meaningful front).
 ``quick``
-    The default of ``make run``: a few minutes on a 2-core machine with two MPI
-    processes (``daimyo run --ranks 2``; README, "The quick budget, measured"), about
-    twice that serially, and still shows a real
+    The default of ``make run``: about 5 to 7 minutes on a 2-core machine with two MPI
+    processes (``daimyo run --ranks 2``), about 13 minutes serially (measured before the
+    controller's compiled loop), and still shows a real
     Pareto front (10 Sobol designs and 20 BO iterations of 4 proposals: 90 evaluations,
     the paper's 16 Monte Carlo samples, a small tuning budget). With fewer samples the variance
     objective is so noisy that one design can dominate all others (README, "The quick

@@ -121,11 +121,12 @@ def test_budget_docstring_and_readme_agree_on_the_quick_budget():
     readme = (pathlib.Path(__file__).resolve().parents[2] / "README.md").read_text()
     doc = " ".join(budget_module.__doc__.split())
     flat = " ".join(readme.split())
-    assert "about 8 minutes on a 2-core machine with two MPI processes" in doc
-    assert "about 13 minutes serially, and" in doc
+    assert "about 5 to 7 minutes on a 2-core machine with two MPI processes" in doc
+    assert "about 13 minutes serially (measured before the controller's compiled loop)" in doc
     assert "20 BO iterations of 4 proposals: 90 evaluations" in doc
-    assert ("`quick` (default of `make run`: about 8 minutes on 2 cores with `--ranks 2`; "
-            "about 13 minutes serially; 90 evaluations)") in flat
+    assert ("`quick` (default of `make run`: about 5 to 7 minutes on 2 cores with "
+            "`--ranks 2`; about 13 minutes serially, measured before the controller's "
+            "compiled loop; 90 evaluations)") in flat
     assert "a few minutes on 2 cores" not in " ".join(readme.split())
 
 
