@@ -277,8 +277,7 @@ class CascadedController:
         self._inertia = np.array([model.I_xx, model.I_yy, model.I_zz])[:, None]
         self.kernel = "compiled" if kernel == "auto" and controller_kernel.AVAILABLE else "numpy"
         st = self.settings
-        self._model_row = np.array([float(getattr(model, f))
-                                    for f in controller_kernel.MODEL_FIELDS])
+        self._model_row = np.ascontiguousarray(model.to_array(), dtype=float)
         self._settings_row = np.array([
             self.dt, float(st.delay_compensation), float(st.use_air_data),
             st.min_forward_speed, st.max_integral_acc, st.max_feedback_acc,

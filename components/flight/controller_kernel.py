@@ -29,16 +29,10 @@ try:  # pragma: no cover - exercised by the import itself
 except ImportError:  # pragma: no cover - numba is a declared dependency
     njit = None
 
-__all__ = ["AVAILABLE", "MODEL_FIELDS", "SETTING_FIELDS", "command_rows"]
+__all__ = ["AVAILABLE", "SETTING_FIELDS", "command_rows"]
 
 #: Whether Numba imported (the compiled loop exists).
 AVAILABLE = njit is not None
-
-#: Order of the model vector handed to :func:`command_rows`.
-MODEL_FIELDS: tuple[str, ...] = (
-    "m", "I_xx", "I_yy", "I_zz", "lT_y", "K_L", "K_D", "K_phi", "K_theta", "K_psi",
-    "kappa", "K_muT",
-)
 
 #: Order of the settings vector handed to :func:`command_rows`.
 SETTING_FIELDS: tuple[str, ...] = (
@@ -163,7 +157,9 @@ def command_rows(p, R, v, w, va, rp, rq, rv, rw, racc, rwd, gains, gamma_p, gamm
     rv, rw, racc, rwd (3, n)``; ``gains (6, n)``; the controller state (updated in
     place) ``gamma_p, gamma_q (3, n)``, ``phi_state, theta_state, trim_state,
     sat_thrust, sat_elevon, acc_limited (n,)``, ``u_applied (4, n)``; the model vector
-    (:data:`MODEL_FIELDS` then ``G``), the settings vector (:data:`SETTING_FIELDS`),
+    (``LFCoefficients.to_array()``, the order of
+    :data:`~daimyo_mdao.components.trajectory.lf_model.MODEL_NAMES`), the settings vector
+    (:data:`SETTING_FIELDS`),
     the input limits ``u_lo, u_hi (4,)``. Writes the saturated command to ``out (4, n)``.
     """
     m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi, kappa, kmut = (
