@@ -36,8 +36,8 @@ from openmdao.utils.mpi import MPI, FakeComm
 from openmdao.vectors.default_vector import DefaultVector
 
 __all__ = ["ReplicatedOnlyVector", "RootError", "barrier", "bcast", "call_on_root",
-           "default_comm", "is_root", "on_root", "self_comm", "setup_options", "under_mpi",
-           "wait_for_all", "world_comm", "world_rank", "world_size"]
+           "default_comm", "is_root", "on_root", "self_comm", "setup_options", "sleep_until",
+           "under_mpi", "wait_for_all", "world_comm", "world_rank", "world_size"]
 
 T = TypeVar("T")
 
@@ -144,9 +144,24 @@ def wait_for_all(comm: Any, max_sleep: float = 0.05) -> None:
     """
     if comm is None or comm.size == 1:
         return
-    request = comm.Ibarrier()
+    sleep_until(comm.Ibarrier().Test, max_sleep)
+
+
+def sleep_until(ready: Callable[[], Any], max_sleep: float = 0.05) -> None:
+    """Poll ``ready()`` until it is true, sleeping (0.1 ms doubling to ``max_sleep``) between.
+
+    The waiting of :func:`wait_for_all` and of the rank pool's receives
+    (:mod:`daimyo_mdao.mpi_pool`): a waiting rank must not keep a core busy.
+
+    Parameters
+    ----------
+    ready : callable
+        A non-blocking test (``request.Test``, ``comm.Iprobe``).
+    max_sleep : float
+        Longest sleep between two polls, s.
+    """
     delay = 1e-4
-    while not request.Test():
+    while not ready():
         time.sleep(delay)
         delay = min(2.0 * delay, max_sleep)
 

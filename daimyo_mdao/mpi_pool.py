@@ -18,10 +18,9 @@ blocked in a send).
 from __future__ import annotations
 
 import pickle
-import time
 from typing import Any, Callable, Sequence, TypeVar
 
-from daimyo_mdao.mpi import call_on_root
+from daimyo_mdao.mpi import call_on_root, sleep_until
 
 __all__ = ["RankPool", "call_on_root_with_helpers"]
 
@@ -31,12 +30,9 @@ T = TypeVar("T")
 TAG_TASK, TAG_RESULT = 7101, 7102
 
 
-def _recv(comm: Any, source: int, tag: int, max_sleep: float = 0.02) -> Any:
+def _recv(comm: Any, source: int, tag: int) -> Any:
     """Receive from ``source``, sleeping rather than spinning while nothing has arrived."""
-    pause = 1e-4
-    while not comm.Iprobe(source=source, tag=tag):
-        time.sleep(pause)
-        pause = min(2.0 * pause, max_sleep)
+    sleep_until(lambda: comm.Iprobe(source=source, tag=tag), max_sleep=0.02)
     return comm.recv(source=source, tag=tag)
 
 
