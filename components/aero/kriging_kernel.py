@@ -41,12 +41,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from daimyo_mdao.jit import AVAILABLE as _NUMBA
+from daimyo_mdao.jit import cached_njit as _jit
+
 try:  # pragma: no cover - exercised by the import itself
     from llvmlite import ir
-    from numba import njit, types
+    from numba import types
     from numba.extending import intrinsic
 except ImportError:  # pragma: no cover - numba is a declared dependency
-    njit = None
+    intrinsic = None
 
 __all__ = ["AVAILABLE", "FEATURES", "exp_nonpositive", "kriging_sums"]
 
@@ -54,7 +57,7 @@ __all__ = ["AVAILABLE", "FEATURES", "exp_nonpositive", "kriging_sums"]
 FEATURES = 8
 
 #: Whether Numba imported (the kernel exists).
-AVAILABLE = njit is not None
+AVAILABLE = intrinsic is not None and _NUMBA
 
 _LOG2E = 1.4426950408889634
 _LN2_HI = 6.93147180369123816490e-01      # ln 2 to 32 bits: k * _LN2_HI is exact
@@ -65,21 +68,6 @@ _ROUND = 6755399441055744.0               # 1.5 * 2^52: adding it rounds to an i
 _FASTMATH = {"contract"}
 #: Largest |s| of the exponent's cross term ``s = w2 . x`` the short series takes.
 _SMALL = 0.2
-
-
-def _jit(**options):
-    """``numba.njit`` with the on-disk cache where a cache folder is writable.
-
-    Numba keeps compiled kernels next to the source or in the user's cache folder; where
-    neither can be written (a read-only installation without a home folder) it refuses
-    ``cache=True`` at import, and the kernel is then compiled once per process instead.
-    """
-    def decorate(func):
-        try:
-            return njit(cache=True, **options)(func)
-        except RuntimeError:               # "cannot cache function ...: no locator available"
-            return njit(cache=False, **options)(func)
-    return decorate
 
 
 if AVAILABLE:

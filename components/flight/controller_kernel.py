@@ -24,15 +24,13 @@ import math
 
 import numpy as np
 
-try:  # pragma: no cover - exercised by the import itself
-    from numba import njit
-except ImportError:  # pragma: no cover - numba is a declared dependency
-    njit = None
+from daimyo_mdao.jit import AVAILABLE as _NUMBA
+from daimyo_mdao.jit import cached_njit as _jit
 
 __all__ = ["AVAILABLE", "SETTING_FIELDS", "command_rows"]
 
 #: Whether Numba imported (the compiled loop exists).
-AVAILABLE = njit is not None
+AVAILABLE = _NUMBA
 
 #: Order of the settings vector handed to :func:`command_rows`.
 SETTING_FIELDS: tuple[str, ...] = (
@@ -43,18 +41,6 @@ SETTING_FIELDS: tuple[str, ...] = (
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
-
-
-def _jit(**options):
-    """``numba.njit`` with the on-disk cache where possible (plain Python without Numba)."""
-    def wrap(func):
-        if njit is None:  # pragma: no cover
-            return func
-        try:
-            return njit(cache=True, **options)(func)
-        except RuntimeError:               # no writable cache folder: compile per process
-            return njit(cache=False, **options)(func)
-    return wrap
 
 
 @_jit(error_model="numpy")

@@ -13,25 +13,12 @@ reference). Without Numba the loops run as plain Python (correct, slow).
 
 from __future__ import annotations
 
-try:  # pragma: no cover - exercised by the import itself
-    from numba import njit
-except ImportError:  # pragma: no cover - numba is a declared dependency
-    njit = None
+from daimyo_mdao.jit import cached_njit
 
 __all__ = ["body_rows", "motion_rows"]
 
 
-def _jit(func):
-    """``numba.njit`` with the on-disk cache where possible (plain Python without Numba)."""
-    if njit is None:  # pragma: no cover
-        return func
-    try:
-        return njit(cache=True)(func)
-    except RuntimeError:                   # no writable cache folder: compile per process
-        return njit(cache=False)(func)
-
-
-@_jit
+@cached_njit()
 def body_rows(x, wind, gust, u, elevon_bias, rot, v_loc, delta):  # pragma: no cover - compiled
     """Fill the rotation matrices, body-frame air velocities and applied elevons.
 
@@ -66,7 +53,7 @@ def body_rows(x, wind, gust, u, elevon_bias, rot, v_loc, delta):  # pragma: no c
         delta[1, j] = u[3, j] + elevon_bias[1, j]
 
 
-@_jit
+@cached_njit()
 def motion_rows(x, rot, f, tau, t1, t2, lT_y, cog, has_cog, inv_mass, g, diagonal,
                 inertia_diag, inertia_diag_inv, inertia, inertia_inv,
                 out):  # pragma: no cover - compiled

@@ -25,7 +25,11 @@ same generalised-least-squares trend and the same reduced likelihood
   from the previous iteration's optimum (plus one fixed restart), with no random
   state at all, so that a fit is a pure function of the data and the warm start;
 * prediction is closed-form numpy on the stored Cholesky factor, vectorised over the
-  candidate points (no SMT call inside the acquisition loop).
+  candidate points (no SMT call inside the acquisition loop);
+* the correlations, and the likelihood gradient's contraction over all pairs of
+  points, run in the compiled loops of :mod:`~daimyo_mdao.surrogates.matern_kernel`
+  (bit for bit NumPy's passes, without their ``n x n x d`` arrays); ``kernel="numpy"``
+  keeps the passes.
 
 :meth:`KrigingSurrogate.to_smt` builds the equivalent SMT model (``hyper_opt="NoOp"``
 with the fitted hyperparameters); the tests check that its likelihood and predictions
@@ -47,6 +51,8 @@ from typing import Any, Literal
 
 import numpy as np
 from scipy import linalg, optimize
+
+from daimyo_mdao.surrogates import matern_kernel
 
 __all__ = ["GPHyperparameters", "KrigingSurrogate", "matern52_correlation"]
 
@@ -186,6 +192,11 @@ class KrigingSurrogate:
         correlation matrix well conditioned late in a run, when points cluster.
     maxiter : int
         L-BFGS-B iteration limit per start.
+    kernel : {"auto", "numpy"}
+        How the correlations and the likelihood gradient's contraction are computed:
+        the compiled loops of :mod:`~daimyo_mdao.surrogates.matern_kernel` where Numba
+        is installed (``"auto"``; no ``n x n x d`` arrays, the same numbers bit for
+        bit), or NumPy's passes, their reference.
     """
 
     def __init__(
@@ -195,6 +206,7 @@ class KrigingSurrogate:
         theta_bounds: tuple[float, float] = (1e-6, 20.0),
         noise_bounds: tuple[float, float] = (1e-10, 1.0),
         maxiter: int = 100,
+        kernel: Literal["auto", "numpy"] = "auto",
     ) -> None:
         if poly not in ("constant", "linear"):
             raise ValueError(f"poly must be 'constant' or 'linear', not {poly!r}")
@@ -205,6 +217,19 @@ class KrigingSurrogate:
         self.theta_bounds = theta_bounds
         self.noise_bounds = noise_bounds
         self.maxiter = maxiter
+        if kernel not in ("auto", "numpy"):
+            raise ValueError(f"kernel must be 'auto' or 'numpy', not {kernel!r}")
+        self.kernel = kernel
+
+    def _compiled(self, d: int) -> bool:
+        """Whether the compiled Matérn loops serve inputs of ``d`` dimensions."""
+        return getattr(self, "kernel", "auto") != "numpy" and matern_kernel.supports(d)
+
+    def _correlations(self, xn: np.ndarray) -> np.ndarray:
+        """Correlation matrix of the normalised training points at ``theta_``."""
+        if self._compiled(xn.shape[1]):
+            return matern_kernel.correlation_matrix(self.theta_, xn)
+        return matern52_correlation(self.theta_, np.abs(xn[:, None, :] - xn[None, :, :]))
 
     # ------------------------------------------------------------------ fitting
     def fit(
@@ -236,7 +261,8 @@ class KrigingSurrogate:
             raise ValueError("training data must be finite")
         self._set_data(x, y)
         xn = self.x_norm_
-        dabs = np.abs(xn[:, None, :] - xn[None, :, :])
+        # the likelihood's pairs: the points for the compiled loops, else their differences
+        pairs = xn if self._compiled(d) else np.abs(xn[:, None, :] - xn[None, :, :])
         f = _trend(xn, self.poly)
         if f.shape[1] > n:
             raise ValueError(f"{n} points cannot fit a {self.poly} trend in {d} dimensions")
@@ -262,7 +288,7 @@ class KrigingSurrogate:
         fixed = 0.0 if estimate else float(self.noise) + SMT_NUGGET
 
         def objective(p: np.ndarray) -> tuple[float, np.ndarray]:
-            return self._neg_log_likelihood(p, dabs, f, estimate, fixed)
+            return self._neg_log_likelihood(p, pairs, f, estimate, fixed)
 
         best_p, best_val = None, np.inf
         if np.ptp(self.y_norm_) == 0.0:
@@ -283,7 +309,7 @@ class KrigingSurrogate:
         self.theta_ = 10.0 ** best_p[:d]
         self.noise_ = float(10.0 ** best_p[d]) if estimate else float(self.noise)
         self._diag = self.noise_ if estimate else fixed
-        self._corr_train = matern52_correlation(self.theta_, dabs)
+        self._corr_train = self._correlations(xn)
         fac = self._factorize_robust(f)
         self._fac = fac
         self.log_likelihood_ = fac.log_likelihood
@@ -315,15 +341,25 @@ class KrigingSurrogate:
         raise np.linalg.LinAlgError("kriging correlation matrix is not positive definite")
 
     def _neg_log_likelihood(
-        self, p: np.ndarray, dabs: np.ndarray, f: np.ndarray, estimate: bool, fixed: float
+        self, p: np.ndarray, pairs: np.ndarray, f: np.ndarray, estimate: bool, fixed: float
     ) -> tuple[float, np.ndarray]:
-        """Minus the reduced log-likelihood and its gradient in log10 parameters."""
-        d = dabs.shape[-1]
+        """Minus the reduced log-likelihood and its gradient in log10 parameters.
+
+        ``pairs`` is either the absolute differences of all pairs of normalised points,
+        ``(n, n, d)`` (NumPy's passes), or the points themselves, ``(n, d)`` (the
+        compiled loops of :mod:`~daimyo_mdao.surrogates.matern_kernel`, bit for bit the
+        same).
+        """
+        compiled = pairs.ndim == 2
+        d = pairs.shape[-1]
         theta = 10.0 ** p[:d]
         lam = 10.0 ** p[d] if estimate else fixed
-        u = dabs * theta
-        poly = 1.0 + _SQRT5 * u + (5.0 / 3.0) * u * u
-        corr = np.prod(poly, axis=-1) * np.exp(-_SQRT5 * np.sum(u, axis=-1))
+        if compiled:
+            corr = matern_kernel.correlation_matrix(theta, pairs)
+        else:
+            u = pairs * theta
+            poly = 1.0 + _SQRT5 * u + (5.0 / 3.0) * u * u
+            corr = np.prod(poly, axis=-1) * np.exp(-_SQRT5 * np.sum(u, axis=-1))
         fac = _factorize(corr, f, self.y_norm_, lam)
         if fac is None:
             return 1e10, np.zeros_like(p)
@@ -331,8 +367,11 @@ class KrigingSurrogate:
         kinv = linalg.cho_solve((fac.chol, True), np.eye(n), check_finite=False)
         w = np.outer(fac.alpha, fac.alpha) / fac.sigma2 - kinv
         # d corr / d ln theta_k = corr * (-(5/3) u^2 (1 + sqrt5 u) / poly)
-        dlog = -(5.0 / 3.0) * u * u * (1.0 + _SQRT5 * u) / poly
-        grad = np.einsum("ij,ijk->k", w * corr, dlog)
+        if compiled:
+            grad = matern_kernel.log_correlation_gradient(theta, pairs, w * corr)
+        else:
+            dlog = -(5.0 / 3.0) * u * u * (1.0 + _SQRT5 * u) / poly
+            grad = np.einsum("ij,ijk->k", w * corr, dlog)
         if estimate:
             grad = np.append(grad, lam * np.trace(w))
         return -fac.log_likelihood, -_LN10 * grad
@@ -368,7 +407,10 @@ class KrigingSurrogate:
         fac = self._fac
         for start in range(0, m, _CHUNK):
             xs = (x[start:start + _CHUNK] - self.x_offset_) / self.x_scale_
-            r = _cross_correlation(self.theta_, xs, self.x_norm_)
+            if self._compiled(xs.shape[1]):
+                r = matern_kernel.cross_correlation(self.theta_, xs, self.x_norm_)
+            else:
+                r = _cross_correlation(self.theta_, xs, self.x_norm_)
             ftr = _trend(xs, self.poly)
             mean[start:start + _CHUNK] = self.y_mean_ + self.y_std_ * (
                 ftr @ fac.beta + r @ fac.alpha
@@ -404,7 +446,7 @@ class KrigingSurrogate:
             A new fitted model.
         """
         new = KrigingSurrogate(self.poly, self.noise, self.theta_bounds, self.noise_bounds,
-                               self.maxiter)
+                               self.maxiter, getattr(self, "kernel", "auto"))
         x_new = np.atleast_2d(np.asarray(x_new, dtype=float))
         y_new = np.asarray(y_new, dtype=float).ravel()
         for name in ("x_offset_", "x_scale_", "y_mean_", "y_std_", "theta_", "noise_", "_diag"):
@@ -414,7 +456,7 @@ class KrigingSurrogate:
         new.x_norm_ = (new.x_train_ - new.x_offset_) / new.x_scale_
         new.y_norm_ = (new.y_train_ - new.y_mean_) / new.y_std_
         xn = new.x_norm_
-        new._corr_train = matern52_correlation(new.theta_, np.abs(xn[:, None] - xn[None]))
+        new._corr_train = new._correlations(xn)
         new._fac = new._factorize_robust(_trend(xn, new.poly))
         new.log_likelihood_ = new._fac.log_likelihood
         return new

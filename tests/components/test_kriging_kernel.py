@@ -201,21 +201,3 @@ def test_emulator_settings_choose_the_kernel():
         assert em.aero.kernel == expect
     with pytest.raises(BadInputError, match="kriging_kernel"):
         EmulatorSettings(kriging_kernel="gpu")
-
-
-def test_kernel_compiles_where_no_cache_folder_is_writable(monkeypatch):
-    # numba refuses cache=True at import where neither the source folder nor a user cache
-    # folder can be written (measured: RuntimeError "no locator available"); the kernel
-    # then compiles per process instead of failing the import
-    calls = []
-
-    def fake_njit(cache, **options):
-        calls.append((cache, options))
-        if cache:
-            raise RuntimeError("cannot cache function 'f': no locator available for file 'x'")
-        return lambda func: func
-
-    monkeypatch.setattr(kriging_kernel, "njit", fake_njit)
-    f = kriging_kernel._jit(fastmath={"contract"})(lambda x: x + 1)
-    assert f(1) == 2
-    assert calls == [(True, {"fastmath": {"contract"}}), (False, {"fastmath": {"contract"}})]
