@@ -173,11 +173,11 @@ def correlation_matrix(theta: np.ndarray, xn: np.ndarray) -> np.ndarray:
 
 
 def log_correlation_gradient(theta: np.ndarray, xn: np.ndarray, wc: np.ndarray) -> np.ndarray:
-    """Contraction ``sum_ij wc_ij d corr_ij / d ln theta_k / corr_ij`` of all pairs, ``(d,)``.
+    """Contraction ``sum_ij wc_ij dlog_ijk`` over all pairs, ``(d,)``.
 
-    With ``wc = w * corr`` this is the likelihood gradient's
-    ``np.einsum("ij,ijk->k", wc, dlog)``, ``dlog = -(5/3) u^2 (1 + sqrt5 u) / poly``,
-    accumulated in the same order (bit for bit).
+    ``dlog_ijk = d ln corr_ij / d ln theta_k = -(5/3) u^2 (1 + sqrt5 u) / poly`` with
+    ``u = theta_k |x_ik - x_jk|``; with ``wc = w * corr`` this is the likelihood gradient's
+    ``np.einsum("ij,ijk->k", wc, dlog)``, accumulated in the same order (bit for bit).
 
     Parameters
     ----------
