@@ -221,3 +221,107 @@ def cross_correlation(theta: np.ndarray, xa: np.ndarray, xb: np.ndarray) -> np.n
     out = np.empty((xa.shape[0], xbt.shape[1]))
     _cross_correlation(xa, xbt, _rows(theta), out)
     return out
+
+
+# ---------------------------------------------------------------------------------------
+# scikit-learn's Matern(nu=2.5) with an anisotropic length scale (the failure classifier)
+# ---------------------------------------------------------------------------------------
+@cached_njit(error_model="numpy")
+def _sk_matern_distances(xs, ys, symmetric, out):  # pragma: no cover - compiled
+    # scipy's pdist/cdist "euclidean" (the squared differences summed in order, then the
+    # square root) and scikit-learn's nu = 2.5 formula on it; symmetric: ys is xs, each
+    # unordered pair once and the diagonal 1 (squareform + fill_diagonal)
+    n, d = xs.shape
+    m = ys.shape[0]
+    for i in range(n):
+        if symmetric:
+            out[i, i] = 1.0
+        for j in range(i + 1 if symmetric else 0, m):
+            s = 0.0
+            for k in range(d):
+                diff = xs[i, k] - ys[j, k]
+                s = s + diff * diff
+            kv = math.sqrt(s) * _SQRT5
+            c = ((1.0 + kv) + (kv * kv) / 3.0) * math.exp(-kv)
+            out[i, j] = c
+            if symmetric:
+                out[j, i] = c
+
+
+@cached_njit(error_model="numpy")
+def _sk_matern_gradient(x, ls2, out):  # pragma: no cover - compiled
+    # D = (x_i - x_j)^2 / ls^2, tmp = sqrt(5 sum_k D) (NumPy's pairwise sum), gradient
+    # 5/3 D (tmp + 1) exp(-tmp); D is symmetric in (i, j), so each pair once
+    n, d = x.shape
+    dk = np.empty(d)
+    for i in range(n):
+        for j in range(i, n):
+            for k in range(d):
+                diff = x[i, k] - x[j, k]
+                dk[k] = (diff * diff) / ls2[k]
+            if d < 8:
+                s = 0.0
+                for k in range(d):
+                    s = s + dk[k]
+            else:
+                r0, r1, r2, r3 = dk[0], dk[1], dk[2], dk[3]
+                r4, r5, r6, r7 = dk[4], dk[5], dk[6], dk[7]
+                k = 8
+                while k < d - d % 8:
+                    r0 = r0 + dk[k]
+                    r1 = r1 + dk[k + 1]
+                    r2 = r2 + dk[k + 2]
+                    r3 = r3 + dk[k + 3]
+                    r4 = r4 + dk[k + 4]
+                    r5 = r5 + dk[k + 5]
+                    r6 = r6 + dk[k + 6]
+                    r7 = r7 + dk[k + 7]
+                    k += 8
+                s = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+                while k < d:
+                    s = s + dk[k]
+                    k += 1
+            tmp = math.sqrt(5.0 * s)
+            e = math.exp(-tmp)
+            for k in range(d):
+                g = ((_FIVE_THIRDS * dk[k]) * (tmp + 1.0)) * e
+                out[i, j, k] = g
+                out[j, i, k] = g
+
+
+def sklearn_matern52(x: np.ndarray, length_scale: np.ndarray, y: np.ndarray | None = None,
+                     eval_gradient: bool = False):
+    """scikit-learn's ``Matern(length_scale, nu=2.5)(x, y, eval_gradient)``, bit for bit.
+
+    For an anisotropic (one per input) length scale; the classifier's kernel
+    (:class:`~daimyo_mdao.surrogates.classifier.CompiledMatern`) calls it.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Points, shape (n, d).
+    length_scale : numpy.ndarray
+        Length scales, shape (d,).
+    y : numpy.ndarray, optional
+        Second point set, shape (m, d); None: ``x`` against itself.
+    eval_gradient : bool
+        Also return the gradient with respect to the log length scales (``y`` None).
+
+    Returns
+    -------
+    K : numpy.ndarray
+        Shape (n, m) or (n, n).
+    K_gradient : numpy.ndarray
+        Shape (n, n, d), only with ``eval_gradient``.
+    """
+    x = _rows(x)
+    ls = np.asarray(length_scale, dtype=float)
+    xs = _rows(x / ls)
+    ys = xs if y is None else _rows(np.asarray(y, dtype=float) / ls)
+    out = np.empty((xs.shape[0], ys.shape[0]))
+    _sk_matern_distances(xs, ys, y is None, out)
+    if not eval_gradient:
+        return out
+    grad = np.empty((x.shape[0], x.shape[0], x.shape[1]))
+    _sk_matern_gradient(x, _rows(ls**2), grad)
+    return out, grad

@@ -90,3 +90,43 @@ def test_the_numpy_form_stays_for_unsupported_inputs_and_bad_settings():
     np.testing.assert_array_equal(bits(one_d.predict(x)[0]), bits(ref.predict(x)[0]))
     with pytest.raises(ValueError, match="kernel"):
         KrigingSurrogate(kernel="fortran")
+
+
+@pytest.mark.parametrize("d", [3, 8, 12])
+def test_the_classifier_kernel_is_scikit_learns_matern_bit_for_bit(d):
+    from sklearn.gaussian_process.kernels import Matern
+
+    from daimyo_mdao.surrogates.classifier import CompiledMatern
+
+    rng = np.random.default_rng(10 + d)
+    x, y = rng.random((45, d)), rng.random((17, d))
+    ls = 10.0 ** rng.uniform(-1.0, 0.5, d)
+    ref, new = Matern(ls, nu=2.5), CompiledMatern(ls, nu=2.5)
+    for a, b in zip(ref(x, eval_gradient=True), new(x, eval_gradient=True)):
+        np.testing.assert_array_equal(bits(a), bits(b))
+    np.testing.assert_array_equal(bits(ref(x, y)), bits(new(x, y)))
+    np.testing.assert_array_equal(bits(ref(x)), bits(new(x)))
+    # cases the loops do not cover go to scikit-learn's code: other nu, one length scale
+    for other, mine in ((Matern(ls, nu=1.5), CompiledMatern(ls, nu=1.5)),
+                        (Matern(0.7, nu=2.5), CompiledMatern(0.7, nu=2.5))):
+        np.testing.assert_array_equal(bits(other(x, y)), bits(mine(x, y)))
+    with pytest.raises(ValueError, match="Gradient"):
+        new(x, y, eval_gradient=True)
+
+
+def test_the_failure_classifier_fits_and_predicts_as_with_scikit_learns_kernel(monkeypatch):
+    from sklearn.gaussian_process.kernels import Matern
+
+    from daimyo_mdao.surrogates import classifier
+
+    rng = np.random.default_rng(4)
+    x = rng.random((120, 12))
+    ok = x[:, 0] + 0.5 * x[:, 1] ** 2 + 0.1 * rng.standard_normal(120) < 0.8
+    new = classifier.FailureClassifier().fit(x, ok)
+    assert isinstance(new.model_.kernel_.k2, classifier.CompiledMatern)
+    monkeypatch.setattr(classifier, "CompiledMatern", Matern)
+    ref = classifier.FailureClassifier().fit(x, ok)
+    assert type(ref.model_.kernel_.k2) is Matern
+    np.testing.assert_array_equal(bits(new.model_.kernel_.theta), bits(ref.model_.kernel_.theta))
+    xt = rng.random((400, 12))
+    np.testing.assert_array_equal(bits(new.predict(xt)), bits(ref.predict(xt)))
