@@ -38,39 +38,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessClassifier
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern
 
-from daimyo_mdao.surrogates import matern_kernel
-
-__all__ = ["CompiledMatern", "FailureClassifier"]
-
-
-class CompiledMatern(Matern):
-    """scikit-learn's Matérn kernel, its ``nu = 2.5`` anisotropic case in compiled loops.
-
-    The classifier's Laplace fit evaluates the kernel and its gradient (an ``n x n x d``
-    array) at every step of its hyperparameter search, and the acquisition's optimiser
-    evaluates the kernel between the training points and its population at every
-    generation; as NumPy passes these are about half of the classifier's time late in a
-    paper-budget run. For ``nu = 2.5`` with one length scale per input (what
-    :class:`FailureClassifier` fits) this kernel computes them in the loops of
-    :mod:`~daimyo_mdao.surrogates.matern_kernel`, with scikit-learn's operations in their
-    order (scipy's distances summed in order, NumPy's pairwise sum), so every number is
-    bit for bit :class:`~sklearn.gaussian_process.kernels.Matern`'s; any other case is
-    scikit-learn's own code. Same parameters as ``Matern``.
-    """
-
-    def __call__(self, X, Y=None, eval_gradient=False):
-        """Return ``k(X, Y)`` and optionally its gradient (see ``Matern.__call__``)."""
-        X = np.atleast_2d(X)
-        ls = np.squeeze(self.length_scale).astype(float)
-        fast = (matern_kernel.AVAILABLE and self.nu == 2.5 and ls.ndim == 1
-                and ls.shape[0] == X.shape[1] and X.dtype == float
-                and (Y is None or (np.ndim(Y) == 2 and np.shape(Y)[1] == X.shape[1]))
-                and not (eval_gradient and (Y is not None
-                                            or self.hyperparameter_length_scale.fixed)))
-        if not fast:
-            return super().__call__(X, Y, eval_gradient)
-        return matern_kernel.sklearn_matern52(X, ls, None if Y is None else np.asarray(Y),
-                                              eval_gradient)
+__all__ = ["FailureClassifier"]
 
 
 class FailureClassifier:
@@ -129,7 +97,7 @@ class FailureClassifier:
             self.constant_ = 1.0 if self.n_failed_ == 0 else 0.0
             self.model_ = None
             return self
-        kernel = ConstantKernel(1.0, self.amplitude_bounds) * CompiledMatern(
+        kernel = ConstantKernel(1.0, self.amplitude_bounds) * Matern(
             length_scale=np.full(x.shape[1], self.length_scale),
             length_scale_bounds=self.length_scale_bounds,
             nu=2.5,
