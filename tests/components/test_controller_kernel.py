@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 from emulator_refs import accelerating_turn, climbing_weave
+from libm import assert_same, numpy_matches_libm
 
 from daimyo_mdao.components.attitude import euler_to_rotation
 from daimyo_mdao.components.constants import G
@@ -27,6 +28,14 @@ C_WASH = dataclasses.replace(C0, kappa=0.004, K_muT=0.003)
 GAINS = np.array([1294.0, 12.5, 2000.0, 0.51, 0.13, 0.0])
 
 pytestmark = pytest.mark.skipif(not controller_kernel.AVAILABLE, reason="numba not installed")
+
+#: The loop calls the C library's sin, cos and atan2: bit for bit where NumPy does too.
+EXACT = numpy_matches_libm("sin", "cos", "atan2")
+
+
+def _same(a, b, err_msg=""):
+    """Bit patterns equal on processors where NumPy calls the C library, else close."""
+    assert_same(a, b, EXACT, err_msg=err_msg)
 
 
 def _bits(a: np.ndarray) -> np.ndarray:
@@ -93,9 +102,9 @@ def test_commands_and_state_equal_the_numpy_form(coeffs, settings, trim_slope):
     for _ in range(3):              # repeated periods: the integrators and flags feed back
         u_fast = fast.command(meas, ref, ref_next, gains, s_fast)
         u_slow = slow.command(meas, ref, ref_next, gains, s_slow)
-        np.testing.assert_array_equal(_bits(u_fast), _bits(u_slow))
+        _same(u_fast, u_slow)
         for key in state:
-            np.testing.assert_array_equal(_bits(s_fast[key]), _bits(s_slow[key]), err_msg=key)
+            _same(s_fast[key], s_slow[key], err_msg=key)
     # the case exercises what it should: saturation, limits and the NaN fallbacks
     assert 0 < s_fast["sat_elevon"].sum() < n and s_fast["acc_limited"].sum() > 0
     assert np.all(np.isfinite(u_fast))
@@ -113,9 +122,9 @@ def test_strided_views_of_the_emulator_batch():
     s_slow = {k: v.copy() for k, v in state.items()}
     u_fast = fast.command(m30, r30, r30, cut(gains), {k: cut(v) for k, v in s_fast.items()})
     u_slow = slow.command(m30, r30, r30, cut(gains), {k: cut(v) for k, v in s_slow.items()})
-    np.testing.assert_array_equal(_bits(u_fast), _bits(u_slow))
+    _same(u_fast, u_slow)
     for key in state:              # written in place through the views, the rest untouched
-        np.testing.assert_array_equal(_bits(s_fast[key]), _bits(s_slow[key]), err_msg=key)
+        _same(s_fast[key], s_slow[key], err_msg=key)
         np.testing.assert_array_equal(_bits(s_fast[key][..., 30:]), _bits(state[key][..., 30:]))
 
 
@@ -132,10 +141,9 @@ def test_whole_flights_equal_bit_for_bit(coeffs):
     assert a.success.sum() > 0
     for name in ("success", "crash_reason", "crash_time", "thrust_integral",
                  "state_error_integral", "input_rate_integral", "rms_attitude_error"):
-        np.testing.assert_array_equal(_bits(getattr(a, name)), _bits(getattr(b, name)),
-                                      err_msg=name)
+        _same(getattr(a, name), getattr(b, name), err_msg=name)
     for ua, ub in zip(a.u, b.u):
-        np.testing.assert_array_equal(_bits(ua), _bits(ub))
+        _same(ua, ub)
 
 
 def test_unknown_kernel_is_bad_input():

@@ -2,11 +2,20 @@
 
 import numpy as np
 import pytest
+from libm import assert_same, numpy_matches_libm
 
 from daimyo_mdao.surrogates import gp, matern_kernel
 from daimyo_mdao.surrogates.gp import KrigingSurrogate
 
 pytestmark = pytest.mark.skipif(not matern_kernel.AVAILABLE, reason="numba is not installed")
+
+#: The loops call the C library's exp; bit for bit where NumPy does too (no AVX-512).
+EXACT = numpy_matches_libm("exp")
+
+
+def same(a, b, rtol=1e-10):
+    """Bit for bit where NumPy calls the C library's exp, else to ``rtol``."""
+    assert_same(a, b, EXACT, rtol=rtol)
 
 
 def bits(a):
@@ -34,15 +43,12 @@ def test_correlations_and_gradient_contraction_are_bit_identical(d):
     theta = 10.0 ** rng.uniform(-2.0, 1.0, d)
     wc = rng.standard_normal((n, n))
     corr_ref, grad_ref = numpy_likelihood_parts(theta, xn, wc)
-    np.testing.assert_array_equal(bits(matern_kernel.correlation_matrix(theta, xn)),
-                                  bits(corr_ref))
-    np.testing.assert_array_equal(bits(gp.matern52_correlation(theta, np.abs(
-        xn[:, None] - xn[None]))), bits(corr_ref))
-    np.testing.assert_array_equal(
-        bits(matern_kernel.log_correlation_gradient(theta, xn, wc)), bits(grad_ref))
+    same(matern_kernel.correlation_matrix(theta, xn), corr_ref)
+    same(gp.matern52_correlation(theta, np.abs(
+        xn[:, None] - xn[None])), corr_ref)
+    same(matern_kernel.log_correlation_gradient(theta, xn, wc), grad_ref)
     xb = rng.standard_normal((23, d))
-    np.testing.assert_array_equal(bits(matern_kernel.cross_correlation(theta, xn, xb)),
-                                  bits(gp._cross_correlation(theta, xn, xb)))
+    same(matern_kernel.cross_correlation(theta, xn, xb), gp._cross_correlation(theta, xn, xb))
 
 
 def test_the_bit_comparison_sees_a_different_summation_order():
@@ -68,14 +74,13 @@ def test_a_fit_and_its_predictions_are_bit_identical(poly):
     ref = KrigingSurrogate(poly=poly, kernel="numpy").fit(x, y)
     new = KrigingSurrogate(poly=poly).fit(x, y)
     assert new._compiled(12) and not ref._compiled(12)
-    np.testing.assert_array_equal(bits(new.theta_), bits(ref.theta_))
-    assert new.noise_ == ref.noise_ and new.log_likelihood_ == ref.log_likelihood_
+    same(new.theta_, ref.theta_, rtol=1e-4)
+    same([new.noise_, new.log_likelihood_], [ref.noise_, ref.log_likelihood_], rtol=1e-4)
     xt = rng.random((500, 12))
     for a, b in zip(new.predict(xt), ref.predict(xt)):
-        np.testing.assert_array_equal(bits(a), bits(b))
+        same(a, b, rtol=1e-4)
     xc, yc = xt[:3], np.array([0.1, -0.2, 0.3])
-    np.testing.assert_array_equal(bits(new.condition(xc, yc).predict(xt)[1]),
-                                  bits(ref.condition(xc, yc).predict(xt)[1]))
+    same(new.condition(xc, yc).predict(xt)[1], ref.condition(xc, yc).predict(xt)[1], rtol=1e-4)
 
 
 def test_the_numpy_form_stays_for_unsupported_inputs_and_bad_settings():
@@ -87,6 +92,6 @@ def test_the_numpy_form_stays_for_unsupported_inputs_and_bad_settings():
     one_d = KrigingSurrogate().fit(x, y)              # the NumPy form, the same result
     ref = KrigingSurrogate(kernel="numpy").fit(x, y)
     assert not one_d._compiled(1)
-    np.testing.assert_array_equal(bits(one_d.predict(x)[0]), bits(ref.predict(x)[0]))
+    same(one_d.predict(x)[0], ref.predict(x)[0])
     with pytest.raises(ValueError, match="kernel"):
         KrigingSurrogate(kernel="fortran")
