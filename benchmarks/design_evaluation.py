@@ -9,7 +9,8 @@ once per path of the emulator in the same run and prints the ratios: ``auto`` th
 compiled loops (kriging sums and controller), ``numpy-controller`` the compiled kriging
 kernel with the controller's NumPy form (``CascadedController(kernel="numpy")``, the same
 commands bit for bit), ``numpy`` both NumPy forms (``EmulatorSettings.kriging_kernel =
-"numpy"`` as well: the path before either compiled loop).
+"numpy"`` as well: the path before either compiled loop). Each design's line also gives the
+time in the emulator's flights and in the tuning BO's acquisition maximisation.
 
     python benchmarks/design_evaluation.py [--budget paper|quick|FILE] [--designs N]
         [--kernels auto]
@@ -60,10 +61,41 @@ def time_designs(budget: Budget, designs: list[dict], kernel: str) -> list[float
         CascadedController.__init__ = init
 
 
+def _timed_method(cls: type, name: str, acc: dict[str, float]):
+    """Wrap ``cls.name`` to add its wall time to ``acc[name]``; return the original."""
+    orig = getattr(cls, name)
+
+    def timed(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return orig(*args, **kwargs)
+        finally:
+            acc[name] = acc.get(name, 0.0) + time.perf_counter() - t0
+
+    setattr(cls, name, timed)
+    return orig
+
+
 def _time_designs(prob, designs: list[dict], budget: Budget, kernel: str) -> list[float]:
     """Evaluate the designs on a built problem; print the block shares; return times."""
+    from daimyo_mdao.components.flight.emulator import Emulator
+    from daimyo_mdao.drivers.acquisition_optimizer import DifferentialEvolutionMaximizer
+
     times: dict[str, list[float]] = defaultdict(list)
     current: dict[str, float] = {}
+    inner: dict[str, float] = {}          # the emulator's flights, the tuning's acquisition
+    parts: dict[str, list[float]] = defaultdict(list)
+    originals = [(Emulator, "fly", _timed_method(Emulator, "fly", inner)),
+                 (DifferentialEvolutionMaximizer, "maximize",
+                  _timed_method(DifferentialEvolutionMaximizer, "maximize", inner))]
+    try:
+        return _time_designs_timed(prob, designs, budget, kernel, times, current, inner, parts)
+    finally:
+        for cls, name, orig in originals:
+            setattr(cls, name, orig)
+
+
+def _time_designs_timed(prob, designs, budget, kernel, times, current, inner, parts):
     for sub in prob.model.system_iter(recurse=False):
         if sub.name.startswith("_"):
             continue
@@ -81,6 +113,7 @@ def _time_designs(prob, designs: list[dict], budget: Budget, kernel: str) -> lis
     print(f"emulator path {kernel}:")
     for k, d in enumerate(designs):
         current.clear()
+        inner.clear()
         set_design(prob, d)
         t0 = time.perf_counter()
         try:
@@ -94,7 +127,12 @@ def _time_designs(prob, designs: list[dict], budget: Budget, kernel: str) -> lis
         totals.append(total)
         for name, t in current.items():
             times[name].append(t)
-        print(f"design {k}: {total:7.1f} s  {status}")
+        if ok[-1]:
+            for name in ("fly", "maximize"):
+                parts[name].append(inner.get(name, 0.0) / total)
+        print(f"design {k}: {total:7.1f} s  {status}  (emulator flights "
+              f"{inner.get('fly', 0.0):.1f} s, the tuning's acquisition maximisation "
+              f"{inner.get('maximize', 0.0):.1f} s)")
     mean = float(np.mean(totals))
     print(f"\nbudget {budget.name}, path {kernel}: mean time per design evaluation "
           f"{mean:.1f} s ({sum(ok)} of {len(ok)} flew)")
@@ -102,6 +140,10 @@ def _time_designs(prob, designs: list[dict], budget: Budget, kernel: str) -> lis
     grand = sum(sum(v) for v in times.values())
     for name, vals in sorted(times.items(), key=lambda kv: -sum(kv[1])):
         print(f"{name:<14} {np.mean(vals):9.2f} {sum(vals) / grand:7.1%}")
+    if parts:
+        print(f"in the designs that flew: emulator flights {np.mean(parts['fly']):.0%}, the "
+              f"tuning's acquisition maximisation (differential evolution and polish) "
+              f"{np.mean(parts['maximize']):.0%} of a design's time")
     # serially an iteration proposes batch_size designs; on two MPI ranks it proposes
     # one per rank, evaluated side by side, and the DoE is shared between the ranks
     n_serial = budget.n_initial + budget.max_iterations * budget.batch_size
