@@ -10,10 +10,13 @@ compiled loops (kriging sums and controller), ``numpy-controller`` the compiled 
 kernel with the controller's NumPy form (``CascadedController(kernel="numpy")``, the same
 commands bit for bit), ``numpy`` both NumPy forms (``EmulatorSettings.kriging_kernel =
 "numpy"`` as well: the path before either compiled loop). Each design's line also gives the
-time in the emulator's flights and in the tuning BO's acquisition maximisation.
+time in the emulator's flights and in the tuning BO's acquisition maximisation, and a flown
+design's two objectives; ``--tuning-generations N`` runs the tuning's differential
+evolution for N generations instead of 100 (what a cheaper inner optimiser saves, and what
+it does to the tuned objectives).
 
     python benchmarks/design_evaluation.py [--budget paper|quick|FILE] [--designs N]
-        [--kernels auto]
+        [--kernels auto] [--tuning-generations N]
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from scipy.stats import qmc
 
 from daimyo_mdao.components.design import DESIGN_VARIABLE_NAMES, DESIGN_VARIABLES, preset_design
 from daimyo_mdao.problems.budget import Budget
-from daimyo_mdao.problems.daimyo_tailsitter import build_problem, set_design
+from daimyo_mdao.problems.daimyo_tailsitter import OBJECTIVES, build_problem, set_design
 
 
 def time_designs(budget: Budget, designs: list[dict], kernel: str) -> list[float]:
@@ -130,9 +133,13 @@ def _time_designs_timed(prob, designs, budget, kernel, times, current, inner, pa
         if ok[-1]:
             for name in ("fly", "maximize"):
                 parts[name].append(inner.get(name, 0.0) / total)
+        objectives = ""
+        if ok[-1]:
+            mean_j, var_j = (float(prob.get_val(o)[0]) for o in OBJECTIVES)
+            objectives = f", objectives {mean_j:.2f} N s, {var_j:.2f} N^2 s^2"
         print(f"design {k}: {total:7.1f} s  {status}  (emulator flights "
               f"{inner.get('fly', 0.0):.1f} s, the tuning's acquisition maximisation "
-              f"{inner.get('maximize', 0.0):.1f} s)")
+              f"{inner.get('maximize', 0.0):.1f} s{objectives})")
     mean = float(np.mean(totals))
     print(f"\nbudget {budget.name}, path {kernel}: mean time per design evaluation "
           f"{mean:.1f} s ({sum(ok)} of {len(ok)} flew)")
@@ -163,7 +170,20 @@ def main() -> None:
     p.add_argument("--kernels", nargs="+", default=["auto"],
                    choices=["auto", "numpy-controller", "numpy"],
                    help="emulator paths to time, in this order, on the same designs")
+    p.add_argument("--tuning-generations", type=int, default=None,
+                   help="generations of the tuning BO's differential evolution (default: "
+                        "the optimiser's own, 100); other values change the tuned gains")
     args = p.parse_args()
+    if args.tuning_generations is not None:
+        from daimyo_mdao.drivers.acquisition_optimizer import DifferentialEvolutionMaximizer
+
+        init = DifferentialEvolutionMaximizer.__init__
+
+        def init_with_generations(self, *a, **kw):
+            init(self, *a, **kw)
+            self.maxiter = args.tuning_generations
+
+        DifferentialEvolutionMaximizer.__init__ = init_with_generations
     budget = Budget.named(args.budget)
     warnings.simplefilter("ignore")
     lo = np.array([DESIGN_VARIABLES[n].lower for n in DESIGN_VARIABLE_NAMES])
