@@ -22,9 +22,11 @@ it does to the tuned objectives).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
 import warnings
 from collections import defaultdict
+from typing import Any
 
 import numpy as np
 import openmdao.api as om
@@ -64,19 +66,23 @@ def time_designs(budget: Budget, designs: list[dict], kernel: str) -> list[float
         CascadedController.__init__ = init
 
 
-def _timed_method(cls: type, name: str, acc: dict[str, float]):
-    """Wrap ``cls.name`` to add its wall time to ``acc[name]``; return the original."""
-    orig = getattr(cls, name)
+@contextlib.contextmanager
+def _timed(owner: Any, name: str, acc: dict[str, float], key: str):
+    """Within the block, add the wall time of each call of ``owner.name`` to ``acc[key]``."""
+    orig = getattr(owner, name)
 
     def timed(*args, **kwargs):
         t0 = time.perf_counter()
         try:
             return orig(*args, **kwargs)
         finally:
-            acc[name] = acc.get(name, 0.0) + time.perf_counter() - t0
+            acc[key] = acc.get(key, 0.0) + time.perf_counter() - t0
 
-    setattr(cls, name, timed)
-    return orig
+    setattr(owner, name, timed)
+    try:
+        yield
+    finally:
+        setattr(owner, name, orig)
 
 
 def _time_designs(prob, designs: list[dict], budget: Budget, kernel: str) -> list[float]:
@@ -84,34 +90,23 @@ def _time_designs(prob, designs: list[dict], budget: Budget, kernel: str) -> lis
     from daimyo_mdao.components.flight.emulator import Emulator
     from daimyo_mdao.drivers.acquisition_optimizer import DifferentialEvolutionMaximizer
 
-    times: dict[str, list[float]] = defaultdict(list)
-    current: dict[str, float] = {}
+    current: dict[str, float] = {}        # per top-level block
     inner: dict[str, float] = {}          # the emulator's flights, the tuning's acquisition
+    with contextlib.ExitStack() as stack:
+        for sub in prob.model.system_iter(recurse=False):
+            if not sub.name.startswith("_"):
+                stack.enter_context(_timed(sub, "_solve_nonlinear", current, sub.name))
+        stack.enter_context(_timed(Emulator, "fly", inner, "fly"))
+        stack.enter_context(_timed(DifferentialEvolutionMaximizer, "maximize", inner,
+                                   "maximize"))
+        return _evaluate(prob, designs, budget, kernel, current, inner)
+
+
+def _evaluate(prob, designs: list[dict], budget: Budget, kernel: str,
+              current: dict[str, float], inner: dict[str, float]) -> list[float]:
+    """Evaluate and report, with the running timers filling ``current`` and ``inner``."""
+    times: dict[str, list[float]] = defaultdict(list)
     parts: dict[str, list[float]] = defaultdict(list)
-    originals = [(Emulator, "fly", _timed_method(Emulator, "fly", inner)),
-                 (DifferentialEvolutionMaximizer, "maximize",
-                  _timed_method(DifferentialEvolutionMaximizer, "maximize", inner))]
-    try:
-        return _time_designs_timed(prob, designs, budget, kernel, times, current, inner, parts)
-    finally:
-        for cls, name, orig in originals:
-            setattr(cls, name, orig)
-
-
-def _time_designs_timed(prob, designs, budget, kernel, times, current, inner, parts):
-    for sub in prob.model.system_iter(recurse=False):
-        if sub.name.startswith("_"):
-            continue
-        orig = sub._solve_nonlinear
-
-        def timed(orig=orig, name=sub.name):
-            t0 = time.perf_counter()
-            try:
-                return orig()
-            finally:
-                current[name] = current.get(name, 0.0) + time.perf_counter() - t0
-
-        sub._solve_nonlinear = timed
     totals, ok = [], []
     print(f"emulator path {kernel}:")
     for k, d in enumerate(designs):

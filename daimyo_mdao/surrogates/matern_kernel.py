@@ -53,54 +53,49 @@ def supports(d: int) -> bool:
     return AVAILABLE and 2 <= d <= _PAIRWISE_BLOCK
 
 
+@cached_njit(inline="always")
+def _pairwise_sum(u, d):  # pragma: no cover - compiled
+    # NumPy's pairwise sum of one block: in order below 8 terms, else eight partial sums
+    # over strides of 8 combined as a tree, then the remaining terms in order
+    if d < 8:
+        s = 0.0
+        for k in range(d):
+            s = s + u[k]
+        return s
+    r0, r1, r2, r3 = u[0], u[1], u[2], u[3]
+    r4, r5, r6, r7 = u[4], u[5], u[6], u[7]
+    i = 8
+    while i < d - d % 8:
+        r0 = r0 + u[i]
+        r1 = r1 + u[i + 1]
+        r2 = r2 + u[i + 2]
+        r3 = r3 + u[i + 3]
+        r4 = r4 + u[i + 4]
+        r5 = r5 + u[i + 5]
+        r6 = r6 + u[i + 6]
+        r7 = r7 + u[i + 7]
+        i += 8
+    s = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < d:
+        s = s + u[i]
+        i += 1
+    return s
+
+
 @cached_njit(error_model="numpy")
-def _correlation_matrix(xnt, theta, out):  # pragma: no cover - compiled
-    # row i against the points j >= i (each unordered pair once), the dimensions in the
-    # outer loops so that the loops over j vectorise; per pair the operations and their
-    # order are those of a loop over the dimensions (product left to right, NumPy's
-    # pairwise sum of the u_k)
-    d, n = xnt.shape
-    u = np.empty((d, n))
-    p = np.empty(n)
-    r = np.empty((8, n))
-    s = np.empty(n)
+def _correlation_matrix(xn, theta, out):  # pragma: no cover - compiled
+    # each unordered pair once; per pair the product over the dimensions left to right
+    # (1 * x is x, so it may start from 1) and NumPy's pairwise sum of the u_k
+    n, d = xn.shape
+    u = np.empty(d)
     for i in range(n):
         for j in range(i, n):
-            p[j] = 1.0                       # 1 * x is x: the product from the first
-        for k in range(d):
-            a = xnt[k, i]
-            th = theta[k]
-            row = xnt[k]
-            uk_row = u[k]
-            for j in range(i, n):
-                uk = abs(a - row[j]) * th
-                uk_row[j] = uk
-                p[j] = p[j] * ((1.0 + _SQRT5 * uk) + (_FIVE_THIRDS * uk) * uk)
-        if d < 8:
-            for j in range(i, n):
-                s[j] = 0.0
+            p = 1.0
             for k in range(d):
-                for j in range(i, n):
-                    s[j] = s[j] + u[k, j]
-        else:
-            for m in range(8):
-                for j in range(i, n):
-                    r[m, j] = u[m, j]
-            k = 8
-            while k < d - d % 8:
-                for m in range(8):
-                    for j in range(i, n):
-                        r[m, j] = r[m, j] + u[k + m, j]
-                k += 8
-            for j in range(i, n):
-                s[j] = ((r[0, j] + r[1, j]) + (r[2, j] + r[3, j])) + (
-                    (r[4, j] + r[5, j]) + (r[6, j] + r[7, j]))
-            while k < d:
-                for j in range(i, n):
-                    s[j] = s[j] + u[k, j]
-                k += 1
-        for j in range(i, n):
-            c = p[j] * math.exp(_NEG_SQRT5 * s[j])
+                uk = abs(xn[i, k] - xn[j, k]) * theta[k]
+                u[k] = uk
+                p = p * ((1.0 + _SQRT5 * uk) + (_FIVE_THIRDS * uk) * uk)
+            c = p * math.exp(_NEG_SQRT5 * _pairwise_sum(u, d))
             out[i, j] = c
             out[j, i] = c
 
@@ -166,9 +161,9 @@ def correlation_matrix(theta: np.ndarray, xn: np.ndarray) -> np.ndarray:
     numpy.ndarray
         Shape (n, n).
     """
-    xnt = _rows(np.asarray(xn, dtype=float).T)
-    out = np.empty((xnt.shape[1], xnt.shape[1]))
-    _correlation_matrix(xnt, _rows(theta), out)
+    xn = _rows(xn)
+    out = np.empty((xn.shape[0], xn.shape[0]))
+    _correlation_matrix(xn, _rows(theta), out)
     return out
 
 
