@@ -12,14 +12,19 @@ paper's model has no elevon authority left. ``--end-speeds`` adds landings whose
 speed per axis is pinned near each given value (``hover_landing(s - 0.05, s + 0.05)``):
 between the standard landing's 5 m/s and the hover-end landing. ``--aero lf`` flies the
 low-fidelity model itself as the plant (no reality gap), ``--aero hf-model-force`` the
-emulator with the model's aerodynamic force (AVL's moments: the force gap removed).
+emulator with the model's aerodynamic force (AVL's moments: the force gap removed),
+``--aero hf-stall`` the emulator whose chordwise force loses AVL's leading-edge suction
+beyond stall (:class:`~daimyo_mdao.problems.aero_gap.StalledAero`).
 Printed per run: RMS attitude error over the last second and over the landing [deg], time
 on the elevon limits [s], final position error [m], end speed [m/s]; and per reference
 the aerodynamic force gap between the two models
-(:func:`~daimyo_mdao.problems.prop_wash_study.force_gap`).
+(:func:`~daimyo_mdao.problems.aero_gap.force_gap`). ``--sweep-figure FILE`` draws both
+models' chordwise and normal force from 0 to 90 deg of angle of attack at 15 m/s for each
+design (:func:`~daimyo_mdao.problems.aero_gap.force_sweep`) and prints them every 15 deg.
 
     python benchmarks/prop_wash.py [--designs baseline design1] [--gains tuned]
-        [--low-kappa 0.5] [--no-hover] [--end-speeds 1 2 3] [--aero hf|lf|hf-model-force]
+        [--low-kappa 0.5] [--no-hover] [--end-speeds 1 2 3] [--aero hf|lf|hf-model-force|hf-stall]
+        [--sweep-figure docs/figures/force_alpha.png]
         [--figure docs/figures/landing_prop_wash.png]
         [--hover-figure docs/figures/landing_hover_prop_wash.png] [--json FILE]
 """
@@ -85,7 +90,7 @@ def _case(design: dict, gains: dict, mission: Any, low_kappa: float, limit: floa
 
 def _gaps(case: dict) -> dict:
     """Return the aerodynamic force gap along each reference of a case (off and on)."""
-    from daimyo_mdao.problems.prop_wash_study import force_gap
+    from daimyo_mdao.problems.aero_gap import force_gap
 
     out = {}
     for key in ("off", "on"):
@@ -101,9 +106,31 @@ def _gaps(case: dict) -> dict:
     return out
 
 
+def _sweeps(names: list[str], path: Path, record: dict) -> None:
+    """Print and plot both models' forces over the angle of attack for each design."""
+    from daimyo_mdao.components.design import load_design
+    from daimyo_mdao.problems.aero_gap import force_sweep, plot_force_sweep
+    from daimyo_mdao.problems.budget import Budget
+    from daimyo_mdao.problems.emulator_check import design_models
+
+    sweeps = []
+    for name in names:
+        sw = force_sweep(design_models(load_design(name), Budget.quick(), 0,
+                                       missions=["landing"]))
+        sweeps.append((name, sw))
+        print(f"{name}: force at {sw.speed:g} m/s, chordwise (forward) and normal (-z) [N]: "
+              "alpha, emulator x, model x, stalled emulator x, emulator -z, model -z")
+        for i in range(0, sw.alpha.size, 6):
+            print(f"  {math.degrees(sw.alpha[i]):5.1f} {sw.fx_hf[i]:8.2f} {sw.fx_lf[i]:8.2f} "
+                  f"{sw.fx_stalled[i]:8.2f} {-sw.fz_hf[i]:8.2f} {-sw.fz_lf[i]:8.2f}")
+        record[f"{name}/force_sweep"] = {k: np.asarray(getattr(sw, k)).tolist() for k in (
+            "alpha", "fx_lf", "fz_lf", "fx_hf", "fz_hf", "fx_stalled")}
+    print(f"wrote {plot_force_sweep(sweeps, path)}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark (see the module notes)."""
-    from daimyo_mdao.problems.prop_wash_study import PLANTS
+    from daimyo_mdao.problems.aero_gap import PLANTS
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--designs", nargs="+", default=["baseline", "design1"])
@@ -117,7 +144,11 @@ def main(argv: list[str] | None = None) -> int:
                    help="flown plant: the reality emulator (hf), the low-fidelity model "
                         "itself (lf: no reality gap, elevon authority alone) or the "
                         "emulator with the model's aerodynamic force (hf-model-force: "
-                        "AVL's moments, the force gap removed)")
+                        "AVL's moments, the force gap removed) or the emulator whose "
+                        "chordwise force loses its leading-edge suction beyond stall "
+                        "(hf-stall)")
+    p.add_argument("--sweep-figure", type=Path, default=None,
+                   help="draw both models' forces over the angle of attack here")
     p.add_argument("--figure", type=Path, default=FIGURE)
     p.add_argument("--hover-figure", type=Path,
                    default=FIGURE.with_name("landing_hover_prop_wash.png"))
@@ -140,6 +171,8 @@ def main(argv: list[str] | None = None) -> int:
         missions.append((f"landing ending at {v:g} m/s per axis",
                          hover_landing(v - 0.05, v + 0.05)))
     record: dict[str, Any] = {}
+    if args.sweep_figure is not None:
+        _sweeps(args.designs, args.sweep_figure, record)
     plant = "" if args.aero == "hf" else f", plant {args.aero}"
     print(f"landing without disturbances, gains {args.gains}; low kappa: flown slipstream x "
           f"{args.low_kappa}")

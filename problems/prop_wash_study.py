@@ -13,9 +13,9 @@ A low-``kappa`` case flies the references and the controller of the nominal
 prop-wash model in a vehicle whose slipstream is weaker (``kappa_scale < 1``, the
 low end of ``Disturbances.prop_wash_scale``). The paper's vehicle and controller can fly
 the prop-wash reference (``vehicle_prop_wash=False``: the comparison without prop wash
-where the paper's model plans no landing), on the emulator, the low-fidelity plant or the
-emulator with the model's force (``aero``); :func:`force_gap` measures the two models'
-force difference along a reference. ``benchmarks/prop_wash.py`` prints the
+where the paper's model plans no landing), on the emulator, the low-fidelity plant or one
+of the diagnostic plants of :mod:`~daimyo_mdao.problems.aero_gap` (``aero``), which also
+measures the two models' force difference along a reference. ``benchmarks/prop_wash.py`` prints the
 figures and writes ``docs/figures/landing_prop_wash.png``; the tests of
 ``tests/problems/test_prop_wash_landing.py`` assert them.
 """
@@ -37,13 +37,13 @@ from daimyo_mdao.components.flight.emulator_types import FlightResult
 from daimyo_mdao.components.flight.plant import LFAeroModel
 from daimyo_mdao.components.flight.reference_grid import ReferenceGrid
 from daimyo_mdao.components.trajectory.missions import MISSIONS, MissionSpec
+from daimyo_mdao.problems.aero_gap import PLANTS, diagnostic_aero
 from daimyo_mdao.problems.budget import Budget
 from daimyo_mdao.problems.emulator_check import DesignModels, design_models
 from daimyo_mdao.problems.evaluation import emulator_settings
 from daimyo_mdao.problems.problem_spec import ProblemSpec
 
-__all__ = ["PLANTS", "ForceGap", "LandingFigures", "ModelForceAero", "fly_landing",
-           "force_gap", "hover_landing", "landing_figures",
+__all__ = ["PLANTS", "LandingFigures", "fly_landing", "hover_landing", "landing_figures",
            "plot_landings"]
 
 
@@ -102,40 +102,6 @@ def _mission_index(models: DesignModels, mission: str) -> int:
     return names.index(mission)
 
 
-#: The plants :func:`fly_landing` flies (its ``aero`` argument).
-PLANTS = ("hf", "lf", "hf-model-force")
-
-
-class ModelForceAero:
-    """The reality emulator's aerodynamics with the low-fidelity model's force.
-
-    AVL's moments (and so its trim, static margin and control derivatives) stay; the
-    aerodynamic force becomes the phi-theory model's ``(-K_D v_x |v|, 0, -K_L v_z |v|)``.
-    A diagnostic plant: flown with it, a landing shows what is left of the reality gap
-    once the two models agree on the force, which they do not: the phi-theory model
-    has no leading-edge suction, AVL's attached flow the full suction at any angle of
-    attack (:func:`force_gap`).
-
-    Parameters
-    ----------
-    hf : AeroModel
-        The emulator's aerodynamic model (AVL's kriging surrogates).
-    lf : LFAeroModel
-        The design's low-fidelity aerodynamics.
-    """
-
-    def __init__(self, hf: Any, lf: Any):
-        self.hf = hf
-        self.lf = lf
-
-    def force_torque(self, v_local: np.ndarray, omega_local: np.ndarray,
-                     delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Force of the low-fidelity model, moment of the emulator (body frame)."""
-        _, tau = self.hf.force_torque(v_local, omega_local, delta)
-        force, _ = self.lf.force_torque(v_local, omega_local, delta)
-        return force, tau
-
-
 def fly_landing(design: Mapping[str, float], gains: Mapping[str, float],
                 prop_wash: bool, problem: ProblemSpec | None = None,
                 budget: Budget | None = None, seed: int = 0, kappa_scale: float = 1.0,
@@ -175,13 +141,15 @@ def fly_landing(design: Mapping[str, float], gains: Mapping[str, float],
         reference's attitude and thrust do not depend on the prop wash (the force
         equation has no elevon term); only its elevons do, and the controller
         recomputes those from its own model.
-    aero : {"hf", "lf", "hf-model-force"}
+    aero : {"hf", "lf", "hf-model-force", "hf-stall"}
         The flown plant: ``"hf"`` the reality emulator (AVL's kriging surrogates),
         ``"lf"`` the low-fidelity model itself (no reality gap: what is left is
         elevon authority alone), ``"hf-model-force"`` the reality emulator with the
         low-fidelity model's aerodynamic force in place of AVL's (AVL's moments, trim
-        and slipstream kept; :class:`ModelForceAero`): a diagnostic that removes the
-        reality gap of the force alone.
+        and slipstream kept; :class:`~daimyo_mdao.problems.aero_gap.ModelForceAero`): a
+        diagnostic that removes the reality gap of the force alone; ``"hf-stall"`` the
+        reality emulator whose chordwise force loses AVL's leading-edge suction beyond
+        stall (:class:`~daimyo_mdao.problems.aero_gap.StalledAero`).
 
     Returns
     -------
@@ -218,9 +186,9 @@ def fly_landing(design: Mapping[str, float], gains: Mapping[str, float],
     em = build_emulator(coefficients, airframe, models.aero.surrogates if hf else None,
                         models.aero if hf else None, Disturbances.none(),
                         emulator_settings(problem))
-    if aero == "hf-model-force":
-        em = Emulator(ModelForceAero(em.aero, LFAeroModel(models.coefficients)), em.airframe,
-                      em.controller, em.disturbances, em.settings, em.bounds)
+    if aero in ("hf-model-force", "hf-stall"):
+        em = Emulator(diagnostic_aero(aero, em.aero, LFAeroModel(models.coefficients)),
+                      em.airframe, em.controller, em.disturbances, em.settings, em.bounds)
     res = em.fly(models.references, gains_array(dict(gains)), 1, seed, record=True,
                  mission_ids=problem.mission_ids)
     return models, res
@@ -266,92 +234,6 @@ def landing_figures(models: DesignModels, result: FlightResult, elevon_limit: fl
         final_position_error=float(np.linalg.norm(xi[end, 0:3] - np.asarray(ref.xi)[-1, 0:3])),
         end_speed=float(np.linalg.norm(xi[end, 6:9])),
         duration=float(ref.T))
-
-
-@dataclass(frozen=True)
-class ForceGap:
-    """The two models' aerodynamic forces along one reference (SI, global frame).
-
-    Attributes
-    ----------
-    impulse : ndarray
-        ``(3,)`` integral over the reference of the low-fidelity model's aerodynamic
-        force minus the reality emulator's (AVL's kriging surrogates), global frame
-        [N s]. Negative x: the low-fidelity model decelerates the vehicle more.
-    delta_v : ndarray
-        ``impulse / m``: the speed the vehicle would miss by the end if nothing but
-        the aerodynamics differed [m/s].
-    t, alpha, fx_lf, fx_hf : ndarray
-        Along the reference: time [s], body angle of attack ``atan2(v_z, v_x)``
-        [rad] and the body-x (chordwise) aerodynamic force of each model [N].
-    force : ndarray
-        ``(n, 3)`` the low-fidelity model's force minus the emulator's along the
-        reference, global frame [N] (``impulse`` is its integral).
-    """
-
-    impulse: np.ndarray
-    delta_v: np.ndarray
-    t: np.ndarray
-    alpha: np.ndarray
-    fx_lf: np.ndarray
-    fx_hf: np.ndarray
-    force: np.ndarray
-
-    def impulse_where(self, mask: np.ndarray) -> np.ndarray:
-        """Integral of ``force`` over the intervals whose two ends both satisfy ``mask``.
-
-        Parameters
-        ----------
-        mask : ndarray of bool
-            ``(n,)`` per node, e.g. ``np.abs(gap.alpha) < np.radians(20)``.
-
-        Returns
-        -------
-        ndarray
-            ``(3,)`` [N s].
-        """
-        both = mask[1:] & mask[:-1]
-        seg = 0.5 * (self.force[1:] + self.force[:-1]) * np.diff(self.t)[:, None]
-        return np.sum(seg[both], axis=0)
-
-
-def force_gap(models: DesignModels, mission: str = "landing") -> ForceGap:
-    """Compare the two models' aerodynamic forces along a reference (no wind, no control).
-
-    Both models are evaluated at the reference's states and inputs: the low-fidelity
-    phi-theory model the trajectory was planned with, and the reality emulator's
-    kriging surrogates of AVL at the reference's elevons plus the trim ``delta_star``
-    (the controller's constant trim; its schedule is left out). This is the reality
-    gap the flown vehicle meets before any feedback: where it is large the controller
-    has to correct the trajectory with the attitude, and the attitude error grows
-    whatever the elevons' authority.
-
-    Parameters
-    ----------
-    models : DesignModels
-        One design's blocks (:func:`fly_landing`'s first return value).
-    mission : str
-        The mission whose reference is compared.
-
-    Returns
-    -------
-    ForceGap
-    """
-    from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
-
-    ref = models.references[_mission_index(models, mission)]
-    t, xi, u = np.asarray(ref.t), np.asarray(ref.xi), np.asarray(ref.u)
-    R = euler_to_rotation(xi[:, 3], xi[:, 4], xi[:, 5])                  # (3, 3, n)
-    v_local = np.einsum("jin,nj->ni", R, xi[:, 6:9])
-    omega = xi[:, 9:12]
-    f_lf, _ = LFAeroModel(models.coefficients).force_torque(v_local, omega, u[:, 2:4])
-    f_hf, _ = KrigingAeroModel(models.aero.surrogates).force_torque(
-        v_local, omega, u[:, 2:4] + float(models.aero.delta_star))
-    gap = np.einsum("ijn,nj->ni", R, f_lf - f_hf)
-    impulse = np.sum(0.5 * (gap[1:] + gap[:-1]) * np.diff(t)[:, None], axis=0)
-    return ForceGap(impulse=impulse, delta_v=impulse / float(models.coefficients.m), t=t,
-                    alpha=np.arctan2(v_local[:, 2], v_local[:, 0]), fx_lf=f_lf[:, 0],
-                    fx_hf=f_hf[:, 0], force=gap)
 
 
 def plot_landings(runs: Sequence[tuple[str, DesignModels, FlightResult]], path: str | Path,

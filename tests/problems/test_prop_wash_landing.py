@@ -88,7 +88,7 @@ def test_landing_force_gap_is_the_attached_flow_chordwise_force(hover_models):
     # vehicle forward along the chord (attached flow keeps the leading-edge suction at
     # high angle of attack) where the phi-theory model has drag: the low-fidelity
     # model decelerates the vehicle by several m/s more than the emulator does.
-    from daimyo_mdao.problems.prop_wash_study import force_gap
+    from daimyo_mdao.problems.aero_gap import force_gap
 
     _, models = hover_models
     gap = force_gap(models)
@@ -110,7 +110,7 @@ def test_landing_force_gap_is_the_attached_flow_chordwise_force(hover_models):
 def test_model_force_aero_takes_the_force_of_one_and_the_moment_of_the_other():
     from daimyo_mdao.components.flight.plant import LFAeroModel
     from daimyo_mdao.components.trajectory.lf_model import LFCoefficients
-    from daimyo_mdao.problems.prop_wash_study import ModelForceAero
+    from daimyo_mdao.problems.aero_gap import ModelForceAero
 
     class Fixed:
         def force_torque(self, v, w, d):

@@ -1,0 +1,356 @@
+"""Where the two aerodynamic models part: force comparisons and diagnostic plants.
+
+The trajectories and the controller use the low-fidelity phi-theory force
+``(-K_D v_x |v|, 0, -K_L v_z |v|)``; the reality emulator flies AVL's kriging
+surrogates. This module measures the difference and offers plants that remove parts
+of it, so that a study can tell which part of the reality gap a flight error comes
+from:
+
+* :func:`force_gap`: the two forces along one reference, and their impulse;
+* :func:`force_sweep`: the two forces over the angle of attack at a fixed speed (the
+  figure :func:`plot_force_sweep`): AVL's attached flow keeps the leading-edge suction
+  up to 90 deg, the phi-theory force has none at any angle;
+* the diagnostic plants of :data:`PLANTS` (:func:`diagnostic_aero`):
+  :class:`ModelForceAero` (the model's force, AVL's moments) and
+  :class:`StalledAero` (AVL's force with its suction lost beyond a stall angle).
+
+They are diagnostics, not models of the vehicle: the reality emulator a run flies is
+always AVL's (``"hf"``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from daimyo_mdao.components.attitude import euler_to_rotation
+from daimyo_mdao.components.flight.plant import LFAeroModel
+from daimyo_mdao.problems.emulator_check import DesignModels
+
+__all__ = ["PLANTS", "STALL_ANGLE", "STALL_WIDTH", "AlphaSweep", "ForceGap",
+           "ModelForceAero", "StalledAero", "diagnostic_aero", "force_gap", "force_sweep",
+           "plot_force_sweep"]
+
+#: The plants a landing study flies (:func:`~daimyo_mdao.problems.prop_wash_study.fly_landing`'s
+#: ``aero``): the reality emulator, the low-fidelity model itself, and the two
+#: diagnostic plants of :func:`diagnostic_aero`.
+PLANTS = ("hf", "lf", "hf-model-force", "hf-stall")
+
+#: Angle of attack [rad] at which :class:`StalledAero` has lost half of AVL's chordwise
+#: force: 12 deg, a typical stall of a thick reflexed flying-wing section at the
+#: Reynolds numbers of a 1 m drone.
+STALL_ANGLE = float(np.radians(12.0))
+
+#: Half width [rad] of the blend of :class:`StalledAero`: AVL's chordwise force is kept
+#: whole up to ``STALL_ANGLE - STALL_WIDTH`` and gone from ``STALL_ANGLE + STALL_WIDTH``.
+STALL_WIDTH = float(np.radians(3.0))
+
+
+def _angle_of_attack(v_local: np.ndarray) -> np.ndarray:
+    """Body angle of attack ``atan2(v_z, v_x)`` of rows ``(n, 3)`` [rad]."""
+    return np.arctan2(v_local[:, 2], v_local[:, 0])
+
+
+class ModelForceAero:
+    """The reality emulator's aerodynamics with the low-fidelity model's force.
+
+    AVL's moments (and so its trim, static margin and control derivatives) stay; the
+    aerodynamic force becomes the phi-theory model's ``(-K_D v_x |v|, 0, -K_L v_z |v|)``.
+    A diagnostic plant: flown with it, a landing shows what is left of the reality gap
+    once the two models agree on the force, which they do not: the phi-theory model
+    has no leading-edge suction, AVL's attached flow the full suction at any angle of
+    attack (:func:`force_gap`).
+
+    Parameters
+    ----------
+    hf : AeroModel
+        The emulator's aerodynamic model (AVL's kriging surrogates).
+    lf : LFAeroModel
+        The design's low-fidelity aerodynamics.
+    """
+
+    def __init__(self, hf: Any, lf: Any):
+        self.hf = hf
+        self.lf = lf
+
+    def force_torque(self, v_local: np.ndarray, omega_local: np.ndarray,
+                     delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Force of the low-fidelity model, moment of the emulator (body frame)."""
+        _, tau = self.hf.force_torque(v_local, omega_local, delta)
+        force, _ = self.lf.force_torque(v_local, omega_local, delta)
+        return force, tau
+
+
+class StalledAero:
+    """The reality emulator's aerodynamics with the leading-edge suction lost beyond stall.
+
+    AVL (potential flow, attached everywhere) keeps the full leading-edge suction at
+    any angle of attack: at 90 deg its resultant still stands perpendicular to the air
+    velocity, i.e. along the chord, where a stalled wing, like a flat plate, feels a
+    force normal to its surface. This plant keeps AVL's moments and its normal and side
+    force, and blends its chordwise force into the phi-theory model's (the drag
+    ``-K_D v_x |v|``, no suction) over ``|alpha|`` in ``STALL_ANGLE -+ STALL_WIDTH``
+    with a smoothstep (continuous slope): AVL's force exactly below the blend, the
+    model's chordwise force exactly above it (reversed flow, ``v_x < 0``, included). A
+    diagnostic plant: it tells how much of a landing's error the missing stall of
+    the emulator explains.
+
+    Parameters
+    ----------
+    hf : AeroModel
+        The emulator's aerodynamic model (AVL's kriging surrogates).
+    lf : LFAeroModel
+        The design's low-fidelity aerodynamics.
+    stall_angle, stall_width : float
+        Centre and half width of the blend [rad] (:data:`STALL_ANGLE`,
+        :data:`STALL_WIDTH`).
+    """
+
+    def __init__(self, hf: Any, lf: Any, stall_angle: float = STALL_ANGLE,
+                 stall_width: float = STALL_WIDTH):
+        if not 0.0 < stall_width < stall_angle < 0.5 * np.pi - stall_width:
+            raise ValueError("need 0 < stall_width < stall_angle < pi/2 - stall_width")
+        self.hf = hf
+        self.lf = lf
+        self.stall_angle = float(stall_angle)
+        self.stall_width = float(stall_width)
+
+    def attached(self, v_local: np.ndarray) -> np.ndarray:
+        """Share of AVL's chordwise force kept (1 attached, 0 stalled), rows ``(n, 3)``."""
+        a = np.abs(_angle_of_attack(v_local))
+        s = np.clip((a - self.stall_angle + self.stall_width) / (2.0 * self.stall_width),
+                    0.0, 1.0)
+        return 1.0 - s * s * (3.0 - 2.0 * s)
+
+    def force_torque(self, v_local: np.ndarray, omega_local: np.ndarray,
+                     delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """AVL's force and moment with the chordwise force of a stalled wing (body frame)."""
+        force, tau = self.hf.force_torque(v_local, omega_local, delta)
+        f_lf, _ = self.lf.force_torque(v_local, omega_local, delta)
+        keep = self.attached(v_local)
+        force = np.array(force, dtype=float)
+        force[:, 0] = np.where(keep == 1.0, force[:, 0],
+                               keep * force[:, 0] + (1.0 - keep) * f_lf[:, 0])
+        return force, tau
+
+
+def diagnostic_aero(name: str, hf: Any, lf: Any) -> Any:
+    """Build the diagnostic plant ``name`` of :data:`PLANTS` on the emulator's aerodynamics.
+
+    Parameters
+    ----------
+    name : {"hf-model-force", "hf-stall"}
+        :class:`ModelForceAero` or :class:`StalledAero`.
+    hf : AeroModel
+        The emulator's aerodynamic model.
+    lf : LFAeroModel
+        The design's low-fidelity aerodynamics.
+
+    Returns
+    -------
+    AeroModel
+    """
+    if name == "hf-model-force":
+        return ModelForceAero(hf, lf)
+    if name == "hf-stall":
+        return StalledAero(hf, lf)
+    raise ValueError(f"no diagnostic plant {name!r} (expected hf-model-force or hf-stall)")
+
+
+@dataclass(frozen=True)
+class ForceGap:
+    """The two models' aerodynamic forces along one reference (SI, global frame).
+
+    Attributes
+    ----------
+    impulse : ndarray
+        ``(3,)`` integral over the reference of the low-fidelity model's aerodynamic
+        force minus the reality emulator's (AVL's kriging surrogates), global frame
+        [N s]. Negative x: the low-fidelity model decelerates the vehicle more.
+    delta_v : ndarray
+        ``impulse / m``: the speed the vehicle would miss by the end if nothing but
+        the aerodynamics differed [m/s].
+    t, alpha, fx_lf, fx_hf : ndarray
+        Along the reference: time [s], body angle of attack ``atan2(v_z, v_x)``
+        [rad] and the body-x (chordwise) aerodynamic force of each model [N].
+    force : ndarray
+        ``(n, 3)`` the low-fidelity model's force minus the emulator's along the
+        reference, global frame [N] (``impulse`` is its integral).
+    """
+
+    impulse: np.ndarray
+    delta_v: np.ndarray
+    t: np.ndarray
+    alpha: np.ndarray
+    fx_lf: np.ndarray
+    fx_hf: np.ndarray
+    force: np.ndarray
+
+    def impulse_where(self, mask: np.ndarray) -> np.ndarray:
+        """Integral of ``force`` over the intervals whose two ends both satisfy ``mask``.
+
+        Parameters
+        ----------
+        mask : ndarray of bool
+            ``(n,)`` per node, e.g. ``np.abs(gap.alpha) < np.radians(20)``.
+
+        Returns
+        -------
+        ndarray
+            ``(3,)`` [N s].
+        """
+        both = mask[1:] & mask[:-1]
+        seg = 0.5 * (self.force[1:] + self.force[:-1]) * np.diff(self.t)[:, None]
+        return np.sum(seg[both], axis=0)
+
+
+def force_gap(models: DesignModels, mission: str = "landing") -> ForceGap:
+    """Compare the two models' aerodynamic forces along a reference (no wind, no control).
+
+    Both models are evaluated at the reference's states and inputs: the low-fidelity
+    phi-theory model the trajectory was planned with, and the reality emulator's
+    kriging surrogates of AVL at the reference's elevons plus the trim ``delta_star``
+    (the controller's constant trim; its schedule is left out). This is the reality
+    gap the flown vehicle meets before any feedback: where it is large the controller
+    has to correct the trajectory with the attitude, and the attitude error grows
+    whatever the elevons' authority.
+
+    Parameters
+    ----------
+    models : DesignModels
+        One design's blocks (:func:`fly_landing`'s first return value).
+    mission : str
+        The mission whose reference is compared.
+
+    Returns
+    -------
+    ForceGap
+    """
+    from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
+
+    ref = models.references[[r.mission for r in models.references].index(mission)]
+    t, xi, u = np.asarray(ref.t), np.asarray(ref.xi), np.asarray(ref.u)
+    R = euler_to_rotation(xi[:, 3], xi[:, 4], xi[:, 5])                  # (3, 3, n)
+    v_local = np.einsum("jin,nj->ni", R, xi[:, 6:9])
+    omega = xi[:, 9:12]
+    f_lf, _ = LFAeroModel(models.coefficients).force_torque(v_local, omega, u[:, 2:4])
+    f_hf, _ = KrigingAeroModel(models.aero.surrogates).force_torque(
+        v_local, omega, u[:, 2:4] + float(models.aero.delta_star))
+    gap = np.einsum("ijn,nj->ni", R, f_lf - f_hf)
+    impulse = np.sum(0.5 * (gap[1:] + gap[:-1]) * np.diff(t)[:, None], axis=0)
+    return ForceGap(impulse=impulse, delta_v=impulse / float(models.coefficients.m), t=t,
+                    alpha=_angle_of_attack(v_local), fx_lf=f_lf[:, 0],
+                    fx_hf=f_hf[:, 0], force=gap)
+
+
+@dataclass(frozen=True)
+class AlphaSweep:
+    """The two models' aerodynamic forces over the angle of attack (body frame, SI).
+
+    Attributes
+    ----------
+    speed : float
+        Airspeed of the sweep [m/s] (no sideslip, no rotation, elevons at the trim
+        ``delta_star`` for the emulator and at zero for the phi-theory model, whose
+        elevons are counted from the trim).
+    alpha : ndarray
+        Angles of attack [rad].
+    fx_lf, fz_lf, fx_hf, fz_hf : ndarray
+        Chordwise (body x, positive forward) and normal (body z) force of the
+        low-fidelity model and of the emulator [N].
+    fx_stalled : ndarray
+        Chordwise force of :class:`StalledAero` [N].
+    """
+
+    speed: float
+    alpha: np.ndarray
+    fx_lf: np.ndarray
+    fz_lf: np.ndarray
+    fx_hf: np.ndarray
+    fz_hf: np.ndarray
+    fx_stalled: np.ndarray
+
+
+def force_sweep(models: DesignModels, speed: float = 15.0,
+                alpha: np.ndarray | None = None) -> AlphaSweep:
+    """Evaluate both models' forces from 0 to 90 deg of angle of attack at one speed.
+
+    Parameters
+    ----------
+    models : DesignModels
+        One design's blocks (coefficients and AVL surrogates).
+    speed : float
+        Airspeed [m/s].
+    alpha : ndarray, optional
+        Angles [rad] (default 0 to 90 deg by 2.5 deg, inside the AVL DoE's -30 to 90 deg).
+
+    Returns
+    -------
+    AlphaSweep
+    """
+    from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
+
+    a = np.radians(np.arange(0.0, 90.01, 2.5)) if alpha is None else np.asarray(alpha, float)
+    v = np.stack([speed * np.cos(a), np.zeros_like(a), speed * np.sin(a)], axis=1)
+    w = np.zeros_like(v)
+    d = np.zeros((a.size, 2))
+    hf = KrigingAeroModel(models.aero.surrogates)
+    lf = LFAeroModel(models.coefficients)
+    trim = d + float(models.aero.delta_star)
+    f_hf, _ = hf.force_torque(v, w, trim)
+    f_lf, _ = lf.force_torque(v, w, d)
+    stalled = StalledAero(hf, lf)
+    keep = stalled.attached(v)
+    fx_st = keep * f_hf[:, 0] + (1.0 - keep) * f_lf[:, 0]
+    return AlphaSweep(speed=float(speed), alpha=a, fx_lf=f_lf[:, 0], fz_lf=f_lf[:, 2],
+                      fx_hf=f_hf[:, 0], fz_hf=f_hf[:, 2], fx_stalled=fx_st)
+
+
+def plot_force_sweep(sweeps: Sequence[tuple[str, AlphaSweep]], path: str | Path) -> Path:
+    """Plot chordwise and normal force of both models over the angle of attack.
+
+    Parameters
+    ----------
+    sweeps : sequence of (label, AlphaSweep)
+        One line pair per design.
+    path : str or Path
+        Image file written (folders created).
+
+    Returns
+    -------
+    Path
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, (ax_x, ax_z) = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, (label, sw) in enumerate(sweeps):
+        col = colours[i % len(colours)]
+        deg = np.degrees(sw.alpha)
+        ax_x.plot(deg, sw.fx_hf, color=col, label=f"{label}: emulator (AVL)")
+        ax_x.plot(deg, sw.fx_lf, "--", color=col, label=f"{label}: phi-theory model")
+        ax_x.plot(deg, sw.fx_stalled, ":", color=col, label=f"{label}: AVL, suction lost "
+                                                          f"beyond stall")
+        ax_z.plot(deg, -sw.fz_hf, color=col, label=f"{label}: emulator (AVL)")
+        ax_z.plot(deg, -sw.fz_lf, "--", color=col, label=f"{label}: phi-theory model")
+    speeds = sorted({sw.speed for _, sw in sweeps})
+    ax_x.set_ylabel("chordwise force, body x, forward [N]")
+    ax_z.set_ylabel("normal force, body -z [N]")
+    for ax in (ax_x, ax_z):
+        ax.set_xlabel("angle of attack [deg]")
+        ax.grid(True, alpha=0.3)
+    ax_x.legend(fontsize=7)
+    fig.suptitle(f"aerodynamic force at {', '.join(f'{s:g}' for s in speeds)} m/s "
+                 f"(no sideslip, no rotation, trimmed elevons)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
