@@ -12,9 +12,13 @@ paper's model has no elevon authority left. ``--end-speeds`` adds landings whose
 speed per axis is pinned near each given value (``hover_landing(s - 0.05, s + 0.05)``):
 between the standard landing's 5 m/s and the hover-end landing. ``--aero lf`` flies the
 low-fidelity model itself as the plant (no reality gap), ``--aero hf-model-force`` the
-emulator with the model's aerodynamic force (AVL's moments: the force gap removed),
+emulator with the model's aerodynamic force (AVL's moments: the force gap removed;
+``--aero hf-model-chord``: only its chordwise component, AVL's normal force kept),
 ``--aero hf-stall`` the emulator whose chordwise force loses AVL's leading-edge suction
-beyond stall (:class:`~daimyo_mdao.problems.aero_gap.StalledAero`).
+beyond stall (:class:`~daimyo_mdao.components.aero.stall.StalledAero`, the paper's
+low-fidelity model unchanged). ``--stall`` switches the stall model on in both models
+(:mod:`~daimyo_mdao.components.aero.stall`: suction below the stall in the low-fidelity
+model, the emulator's lost beyond it; the landings may climb to 40 m).
 Printed per run: RMS attitude error over the last second and over the landing [deg], time
 on the elevon limits [s], final position error [m], end speed [m/s]; and per reference
 the aerodynamic force gap between the two models
@@ -23,7 +27,8 @@ models' chordwise and normal force from 0 to 90 deg of angle of attack at 15 m/s
 design (:func:`~daimyo_mdao.problems.aero_gap.force_sweep`) and prints them every 15 deg.
 
     python benchmarks/prop_wash.py [--designs baseline design1] [--gains tuned]
-        [--low-kappa 0.5] [--no-hover] [--end-speeds 1 2 3] [--aero hf|lf|hf-model-force|hf-stall]
+        [--low-kappa 0.5] [--no-hover] [--end-speeds 1 2 3]
+        [--aero hf|lf|hf-model-force|hf-model-chord|hf-stall] [--stall]
         [--sweep-figure docs/figures/force_alpha.png]
         [--figure docs/figures/landing_prop_wash.png]
         [--hover-figure docs/figures/landing_hover_prop_wash.png] [--json FILE]
@@ -59,12 +64,12 @@ CASES = (("off", "prop wash off"), ("on", "prop wash on"),
 
 
 def _case(design: dict, gains: dict, mission: Any, low_kappa: float, limit: float,
-          aero: str) -> dict:
+          aero: str, stall: bool = False) -> dict:
     from daimyo_mdao.problems.emulator_check import StageFailure
     from daimyo_mdao.problems.problem_spec import ProblemSpec
     from daimyo_mdao.problems.prop_wash_study import fly_landing, landing_figures
 
-    problem = ProblemSpec.paper().replace(missions=(mission,))
+    problem = ProblemSpec.paper().replace(missions=(mission,)).with_stall(stall)
     out: dict[str, Any] = {}
     for key, _ in CASES:
         t0 = time.perf_counter()
@@ -88,7 +93,7 @@ def _case(design: dict, gains: dict, mission: Any, low_kappa: float, limit: floa
     return out
 
 
-def _gaps(case: dict) -> dict:
+def _gaps(case: dict, stall: bool = False) -> dict:
     """Return the aerodynamic force gap along each reference of a case (off and on)."""
     from daimyo_mdao.problems.aero_gap import force_gap
 
@@ -97,7 +102,7 @@ def _gaps(case: dict) -> dict:
         models = case[key]["models"]
         if models is None:
             continue
-        gap = force_gap(models)
+        gap = force_gap(models, stall=stall)
         out[key] = {"impulse": gap.impulse.tolist(), "delta_v": gap.delta_v.tolist(),
                     "impulse_below_20deg": gap.impulse_where(
                         np.abs(gap.alpha) < np.radians(20.0)).tolist(),
@@ -106,17 +111,19 @@ def _gaps(case: dict) -> dict:
     return out
 
 
-def _sweeps(names: list[str], path: Path, record: dict) -> None:
+def _sweeps(names: list[str], path: Path, record: dict, stall: bool = False) -> None:
     """Print and plot both models' forces over the angle of attack for each design."""
     from daimyo_mdao.components.design import load_design
     from daimyo_mdao.problems.aero_gap import force_sweep, plot_force_sweep
     from daimyo_mdao.problems.budget import Budget
     from daimyo_mdao.problems.emulator_check import design_models
+    from daimyo_mdao.problems.problem_spec import ProblemSpec
 
     sweeps = []
     for name in names:
+        problem = ProblemSpec.paper().with_stall(stall)
         sw = force_sweep(design_models(load_design(name), Budget.quick(), 0,
-                                       missions=["landing"]))
+                                       missions=["landing"], problem=problem))
         sweeps.append((name, sw))
         print(f"{name}: force at {sw.speed:g} m/s, chordwise (forward) and normal (-z) [N]: "
               "alpha, emulator x, model x, stalled emulator x, emulator -z, model -z")
@@ -144,9 +151,13 @@ def main(argv: list[str] | None = None) -> int:
                    help="flown plant: the reality emulator (hf), the low-fidelity model "
                         "itself (lf: no reality gap, elevon authority alone) or the "
                         "emulator with the model's aerodynamic force (hf-model-force: "
-                        "AVL's moments, the force gap removed) or the emulator whose "
-                        "chordwise force loses its leading-edge suction beyond stall "
-                        "(hf-stall)")
+                        "AVL's moments, the force gap removed; hf-model-chord: only its "
+                        "chordwise component) or the emulator whose chordwise force loses "
+                        "its leading-edge suction beyond stall (hf-stall)")
+    p.add_argument("--stall", action="store_true",
+                   help="the stall model in both models (ProblemSpec.with_stall: suction "
+                        "below the stall in the low-fidelity model, none beyond it in the "
+                        "emulator; the landing may climb to 40 m)")
     p.add_argument("--sweep-figure", type=Path, default=None,
                    help="draw both models' forces over the angle of attack here")
     p.add_argument("--figure", type=Path, default=FIGURE)
@@ -172,8 +183,9 @@ def main(argv: list[str] | None = None) -> int:
                          hover_landing(v - 0.05, v + 0.05)))
     record: dict[str, Any] = {}
     if args.sweep_figure is not None:
-        _sweeps(args.designs, args.sweep_figure, record)
-    plant = "" if args.aero == "hf" else f", plant {args.aero}"
+        _sweeps(args.designs, args.sweep_figure, record, args.stall)
+    plant = ("" if args.aero == "hf" else f", plant {args.aero}") + (
+        ", stall model" if args.stall else "")
     print(f"landing without disturbances, gains {args.gains}; low kappa: flown slipstream x "
           f"{args.low_kappa}")
     print(f"  {'run':<28} {'flew':>5} {'att last1s':>10} {'att all':>9} {'on lim':>8} "
@@ -183,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
         gains = (preset_gains(name if name in PRESETS else "baseline") if args.gains == "paper"
                  else load_gains(args.gains))
         for label, mission in missions:
-            case = _case(design, gains, mission, args.low_kappa, limit, args.aero)
+            case = _case(design, gains, mission, args.low_kappa, limit, args.aero, args.stall)
             print(f"{name}, {label}:")
             for key, text in CASES:
                 print(_row(text.format(k=args.low_kappa), case[key]["figures"],
@@ -191,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
             record[f"{name}/{label}"] = {
                 k: (None if v["figures"] is None else v["figures"].to_dict()) for k, v in
                 case.items()}
-            gaps = _gaps(case)
+            gaps = _gaps(case, args.stall or args.aero == "hf-stall")
             record[f"{name}/{label}"]["force_gap"] = gaps
             for key, gap in gaps.items():
                 print(f"  aero force gap, {key} reference: LF - emulator impulse "

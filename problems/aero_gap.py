@@ -12,10 +12,12 @@ from:
   up to 90 deg, the phi-theory force has none at any angle;
 * the diagnostic plants of :data:`PLANTS` (:func:`diagnostic_aero`):
   :class:`ModelForceAero` (the model's force, AVL's moments) and
-  :class:`StalledAero` (AVL's force with its suction lost beyond a stall angle).
+  :class:`~daimyo_mdao.components.aero.stall.StalledAero` (AVL's force with its suction
+  lost beyond the stall, the emulator of the stall model, here with the paper's
+  low-fidelity model, which has no suction).
 
-They are diagnostics, not models of the vehicle: the reality emulator a run flies is
-always AVL's (``"hf"``).
+They are diagnostics of the reality gap; the plant a run flies is the reality emulator
+(``"hf"``, with the stall model when ``ProblemSpec.stall`` is on).
 """
 
 from __future__ import annotations
@@ -26,28 +28,19 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from daimyo_mdao.components.aero.stall import StalledAero
 from daimyo_mdao.components.attitude import euler_to_rotation
 from daimyo_mdao.components.flight.plant import LFAeroModel
+from daimyo_mdao.components.trajectory.lf_model import attached_share
 from daimyo_mdao.problems.emulator_check import DesignModels
 
-__all__ = ["PLANTS", "STALL_ANGLE", "STALL_WIDTH", "AlphaSweep", "ForceGap",
-           "ModelForceAero", "StalledAero", "diagnostic_aero", "force_gap", "force_sweep",
-           "plot_force_sweep"]
+__all__ = ["PLANTS", "AlphaSweep", "ForceGap", "ModelForceAero", "StalledAero",
+           "diagnostic_aero", "force_gap", "force_sweep", "plot_force_sweep"]
 
 #: The plants a landing study flies (:func:`~daimyo_mdao.problems.prop_wash_study.fly_landing`'s
 #: ``aero``): the reality emulator, the low-fidelity model itself, and the two
 #: diagnostic plants of :func:`diagnostic_aero`.
-PLANTS = ("hf", "lf", "hf-model-force", "hf-stall")
-
-#: Angle of attack [rad] at which :class:`StalledAero` has lost half of AVL's chordwise
-#: force: 12 deg, a typical stall of a thick reflexed flying-wing section at the
-#: Reynolds numbers of a 1 m drone.
-STALL_ANGLE = float(np.radians(12.0))
-
-#: Half width [rad] of the blend of :class:`StalledAero`: AVL's chordwise force is kept
-#: whole up to ``STALL_ANGLE - STALL_WIDTH`` and gone from ``STALL_ANGLE + STALL_WIDTH``.
-STALL_WIDTH = float(np.radians(3.0))
-
+PLANTS = ("hf", "lf", "hf-model-force", "hf-model-chord", "hf-stall")
 
 def _angle_of_attack(v_local: np.ndarray) -> np.ndarray:
     """Body angle of attack ``atan2(v_z, v_x)`` of rows ``(n, 3)`` [rad]."""
@@ -62,7 +55,10 @@ class ModelForceAero:
     A diagnostic plant: flown with it, a landing shows what is left of the reality gap
     once the two models agree on the force, which they do not: the phi-theory model
     has no leading-edge suction, AVL's attached flow the full suction at any angle of
-    attack (:func:`force_gap`).
+    attack (:func:`force_gap`). With ``chordwise_only`` only the chordwise (body x)
+    component is the model's, AVL's normal and side force stay: that plant tells whether
+    the normal force's difference (the model's grows with ``sin(alpha)`` beyond AVL's)
+    matters too.
 
     Parameters
     ----------
@@ -70,70 +66,24 @@ class ModelForceAero:
         The emulator's aerodynamic model (AVL's kriging surrogates).
     lf : LFAeroModel
         The design's low-fidelity aerodynamics.
+    chordwise_only : bool
+        Replace only the chordwise force (default False: the whole force).
     """
 
-    def __init__(self, hf: Any, lf: Any):
+    def __init__(self, hf: Any, lf: Any, chordwise_only: bool = False):
         self.hf = hf
         self.lf = lf
+        self.chordwise_only = bool(chordwise_only)
 
     def force_torque(self, v_local: np.ndarray, omega_local: np.ndarray,
                      delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Force of the low-fidelity model, moment of the emulator (body frame)."""
-        _, tau = self.hf.force_torque(v_local, omega_local, delta)
+        f_hf, tau = self.hf.force_torque(v_local, omega_local, delta)
         force, _ = self.lf.force_torque(v_local, omega_local, delta)
-        return force, tau
-
-
-class StalledAero:
-    """The reality emulator's aerodynamics with the leading-edge suction lost beyond stall.
-
-    AVL (potential flow, attached everywhere) keeps the full leading-edge suction at
-    any angle of attack: at 90 deg its resultant still stands perpendicular to the air
-    velocity, i.e. along the chord, where a stalled wing, like a flat plate, feels a
-    force normal to its surface. This plant keeps AVL's moments and its normal and side
-    force, and blends its chordwise force into the phi-theory model's (the drag
-    ``-K_D v_x |v|``, no suction) over ``|alpha|`` in ``STALL_ANGLE -+ STALL_WIDTH``
-    with a smoothstep (continuous slope): AVL's force exactly below the blend, the
-    model's chordwise force exactly above it (reversed flow, ``v_x < 0``, included). A
-    diagnostic plant: it tells how much of a landing's error the missing stall of
-    the emulator explains.
-
-    Parameters
-    ----------
-    hf : AeroModel
-        The emulator's aerodynamic model (AVL's kriging surrogates).
-    lf : LFAeroModel
-        The design's low-fidelity aerodynamics.
-    stall_angle, stall_width : float
-        Centre and half width of the blend [rad] (:data:`STALL_ANGLE`,
-        :data:`STALL_WIDTH`).
-    """
-
-    def __init__(self, hf: Any, lf: Any, stall_angle: float = STALL_ANGLE,
-                 stall_width: float = STALL_WIDTH):
-        if not 0.0 < stall_width < stall_angle < 0.5 * np.pi - stall_width:
-            raise ValueError("need 0 < stall_width < stall_angle < pi/2 - stall_width")
-        self.hf = hf
-        self.lf = lf
-        self.stall_angle = float(stall_angle)
-        self.stall_width = float(stall_width)
-
-    def attached(self, v_local: np.ndarray) -> np.ndarray:
-        """Share of AVL's chordwise force kept (1 attached, 0 stalled), rows ``(n, 3)``."""
-        a = np.abs(_angle_of_attack(v_local))
-        s = np.clip((a - self.stall_angle + self.stall_width) / (2.0 * self.stall_width),
-                    0.0, 1.0)
-        return 1.0 - s * s * (3.0 - 2.0 * s)
-
-    def force_torque(self, v_local: np.ndarray, omega_local: np.ndarray,
-                     delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """AVL's force and moment with the chordwise force of a stalled wing (body frame)."""
-        force, tau = self.hf.force_torque(v_local, omega_local, delta)
-        f_lf, _ = self.lf.force_torque(v_local, omega_local, delta)
-        keep = self.attached(v_local)
-        force = np.array(force, dtype=float)
-        force[:, 0] = np.where(keep == 1.0, force[:, 0],
-                               keep * force[:, 0] + (1.0 - keep) * f_lf[:, 0])
+        if self.chordwise_only:
+            f_hf = np.array(f_hf, dtype=float)
+            f_hf[:, 0] = force[:, 0]
+            return f_hf, tau
         return force, tau
 
 
@@ -142,8 +92,9 @@ def diagnostic_aero(name: str, hf: Any, lf: Any) -> Any:
 
     Parameters
     ----------
-    name : {"hf-model-force", "hf-stall"}
-        :class:`ModelForceAero` or :class:`StalledAero`.
+    name : {"hf-model-force", "hf-model-chord", "hf-stall"}
+        :class:`ModelForceAero` (the whole force, or only its chordwise component) or
+        :class:`StalledAero` (with the model's ``K_D``).
     hf : AeroModel
         The emulator's aerodynamic model.
     lf : LFAeroModel
@@ -153,11 +104,12 @@ def diagnostic_aero(name: str, hf: Any, lf: Any) -> Any:
     -------
     AeroModel
     """
-    if name == "hf-model-force":
-        return ModelForceAero(hf, lf)
+    if name in ("hf-model-force", "hf-model-chord"):
+        return ModelForceAero(hf, lf, chordwise_only=name == "hf-model-chord")
     if name == "hf-stall":
-        return StalledAero(hf, lf)
-    raise ValueError(f"no diagnostic plant {name!r} (expected hf-model-force or hf-stall)")
+        return StalledAero(hf, float(lf.coefficients.K_D))
+    raise ValueError(f"no diagnostic plant {name!r} (expected hf-model-force, "
+                     "hf-model-chord or hf-stall)")
 
 
 @dataclass(frozen=True)
@@ -207,7 +159,7 @@ class ForceGap:
         return np.sum(seg[both], axis=0)
 
 
-def force_gap(models: DesignModels, mission: str = "landing") -> ForceGap:
+def force_gap(models: DesignModels, mission: str = "landing", stall: bool = False) -> ForceGap:
     """Compare the two models' aerodynamic forces along a reference (no wind, no control).
 
     Both models are evaluated at the reference's states and inputs: the low-fidelity
@@ -224,6 +176,9 @@ def force_gap(models: DesignModels, mission: str = "landing") -> ForceGap:
         One design's blocks (:func:`fly_landing`'s first return value).
     mission : str
         The mission whose reference is compared.
+    stall : bool
+        The emulator of the stall model (:class:`StalledAero` with the model's ``K_D``);
+        pass the problem's ``stall``.
 
     Returns
     -------
@@ -237,8 +192,10 @@ def force_gap(models: DesignModels, mission: str = "landing") -> ForceGap:
     v_local = np.einsum("jin,nj->ni", R, xi[:, 6:9])
     omega = xi[:, 9:12]
     f_lf, _ = LFAeroModel(models.coefficients).force_torque(v_local, omega, u[:, 2:4])
-    f_hf, _ = KrigingAeroModel(models.aero.surrogates).force_torque(
-        v_local, omega, u[:, 2:4] + float(models.aero.delta_star))
+    hf: Any = KrigingAeroModel(models.aero.surrogates)
+    if stall:
+        hf = StalledAero(hf, float(models.coefficients.K_D))
+    f_hf, _ = hf.force_torque(v_local, omega, u[:, 2:4] + float(models.aero.delta_star))
     gap = np.einsum("ijn,nj->ni", R, f_lf - f_hf)
     impulse = np.sum(0.5 * (gap[1:] + gap[:-1]) * np.diff(t)[:, None], axis=0)
     return ForceGap(impulse=impulse, delta_v=impulse / float(models.coefficients.m), t=t,
@@ -302,9 +259,8 @@ def force_sweep(models: DesignModels, speed: float = 15.0,
     trim = d + float(models.aero.delta_star)
     f_hf, _ = hf.force_torque(v, w, trim)
     f_lf, _ = lf.force_torque(v, w, d)
-    stalled = StalledAero(hf, lf)
-    keep = stalled.attached(v)
-    fx_st = keep * f_hf[:, 0] + (1.0 - keep) * f_lf[:, 0]
+    keep = attached_share(v[:, 0], v[:, 2])
+    fx_st = keep * f_hf[:, 0] + (1.0 - keep) * (-models.coefficients.K_D * v[:, 0] * speed)
     return AlphaSweep(speed=float(speed), alpha=a, fx_lf=f_lf[:, 0], fz_lf=f_lf[:, 2],
                       fx_hf=f_hf[:, 0], fz_hf=f_hf[:, 2], fx_stalled=fx_st)
 

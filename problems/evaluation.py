@@ -78,22 +78,39 @@ class LFCoefficientsComp(om.ExplicitComponent):
     """Assemble the low-fidelity coefficient vector (``MODEL_NAMES`` order) of a design.
 
     Mass properties come from the geometry block, the phi-theory K's from AVL, the
-    prop wash's ``kappa`` and ``K_muT`` from ``aero.wash`` (0 without prop wash).
+    prop wash's ``kappa`` and ``K_muT`` from ``aero.wash`` (0 without prop wash). With the
+    stall model (option ``stall``) ``K_D`` is the aero block's ``K_D_attached`` and
+    ``K_S`` its suction coefficient; without it ``K_S`` is 0 and ``K_D`` the paper's.
     """
+
+    def initialize(self):
+        """Declare options."""
+        self.options.declare("stall", default=False, types=bool,
+                             desc="The stall model: K_D and K_S of the attached-flow fit")
 
     def setup(self):
         """Declare one input per coefficient and the stacked vector."""
         for n in MODEL_NAMES:
-            self.add_input(n, val=0.0 if n in ("kappa", "K_muT") else 1.0,
+            self.add_input(n, val=0.0 if n in ("kappa", "K_muT", "K_S") else 1.0,
                            units=COEFF_UNITS[n], desc=f"Low-fidelity coefficient {n}")
+        self.add_input("K_D_attached", val=1.0, units="kg/m",
+                       desc="Chordwise drag of the attached-flow fit (the stall model's K_D)")
         self.add_output("lf_coefficients", val=np.ones(len(MODEL_NAMES)),
                         desc=" ".join(MODEL_NAMES) + " (SI)")
+        stall = self.options["stall"]
         for i, n in enumerate(MODEL_NAMES):
-            self.declare_partials("lf_coefficients", n, rows=[i], cols=[0], val=1.0)
+            if n == "K_S" and not stall:
+                continue
+            src = "K_D_attached" if (n == "K_D" and stall) else n
+            self.declare_partials("lf_coefficients", src, rows=[i], cols=[0], val=1.0)
 
     def compute(self, inputs, outputs):
         """Stack the inputs; a non-physical set (no control authority) fails the design."""
         values = {n: float(inputs[n][0]) for n in MODEL_NAMES}
+        if self.options["stall"]:
+            values["K_D"] = float(inputs["K_D_attached"][0])
+        else:
+            values["K_S"] = 0.0
         try:
             LFCoefficients.from_mapping(values)
         except BadInputError as exc:
@@ -112,8 +129,8 @@ def aero_options(problem: ProblemSpec, n_doe: int, seed: int) -> AeroOptions:
 
 
 def emulator_settings(problem: ProblemSpec) -> EmulatorSettings:
-    """Emulator settings of a problem (its actuator limits)."""
-    return EmulatorSettings(limits=problem.limits)
+    """Emulator settings of a problem (its actuator limits and the stall model's switch)."""
+    return EmulatorSettings(limits=problem.limits, stall=problem.stall)
 
 
 def tuning_settings(problem: ProblemSpec, budget: Budget, seed: int,
@@ -161,10 +178,11 @@ def add_geometry_and_aero(group: om.Group, problem: ProblemSpec, options: AeroOp
         group.connect(f"aero.{n}", f"aero.wash.{n}")
     for n in ("chord", "y_le"):
         group.connect(f"geometry.{n}", f"aero.wash.{n}")
-    grp.add_subsystem("lf", LFCoefficientsComp(), promotes_outputs=["lf_coefficients"])
+    grp.add_subsystem("lf", LFCoefficientsComp(stall=problem.stall),
+                      promotes_outputs=["lf_coefficients"])
     for n in ("m", "I_xx", "I_yy", "I_zz", "lT_y"):
         group.connect(f"geometry.{n}", f"aero.lf.{n}")
-    for n in ("K_L", "K_D", "K_phi", "K_theta", "K_psi"):
+    for n in ("K_L", "K_D", "K_phi", "K_theta", "K_psi", "K_D_attached", "K_S"):
         group.connect(f"aero.{n}", f"aero.lf.{n}")
     for n in ("kappa", "K_muT"):
         group.connect(f"aero.wash.{n}", f"aero.lf.{n}")

@@ -8,7 +8,9 @@
     [vehicle]                  foam_density, section_area_ratio, avionics_mass,
                                propulsion_mass, thrust_min, thrust_max, elevon_limit,
                                prop_wash (true/false), propeller_diameter,
-                               immersed_span_fraction, wake_factor
+                               immersed_span_fraction, wake_factor, stall (true/false:
+                               the stall model; without a [missions.landing] table it
+                               also lets the landing climb to 40 m)
     [missions.<name>]          description, path ("hermite" or "arc"), p_in, v_in,
                                p_out, v_out, psi_in, psi_out, bank, altitude
     [missions.<name>.free.<entry>]  lower, upper, initial, units, desc
@@ -90,7 +92,8 @@ def problem_to_dict(spec: ProblemSpec) -> dict[str, Any]:
                     "thrust_min": spec.limits.thrust_min, "thrust_max": spec.limits.thrust_max,
                     "elevon_limit": _deg(spec.limits.elevon),
                     "prop_wash": spec.prop_wash.enabled,
-                    **{k: getattr(spec.prop_wash, k) for k in _PROP_WASH}},
+                    **{k: getattr(spec.prop_wash, k) for k in _PROP_WASH},
+                    "stall": spec.stall},
         "missions": missions,
         "disturbances": dist,
         "gains": {g.name: {"lower": g.lower, "upper": g.upper} for g in spec.gains},
@@ -286,8 +289,11 @@ def problem_from_dict(data: dict[str, Any], base: ProblemSpec | None = None) -> 
         fixed = base.fixed
     gains, _ = _bounded(_table(data, "gains", "gains"), base.gains, "gains", allow_fixed=False)
     v = _table(data, "vehicle", "vehicle")
-    _keys(v, (*_MASS, "thrust_min", "thrust_max", "elevon_limit", "prop_wash", *_PROP_WASH),
-          "vehicle")
+    _keys(v, (*_MASS, "thrust_min", "thrust_max", "elevon_limit", "prop_wash", *_PROP_WASH,
+              "stall"), "vehicle")
+    stall = v.get("stall", base.stall)
+    if not isinstance(stall, bool):
+        raise BadInputError(f"problem file: [vehicle] stall must be true or false, got {stall!r}")
     mass = MassParameters(**{k: _num(v, k, "vehicle", getattr(base.mass, k)) for k in _MASS})
     limits = ActuatorLimits(
         thrust_min=_num(v, "thrust_min", "vehicle", base.limits.thrust_min),
@@ -315,12 +321,14 @@ def problem_from_dict(data: dict[str, Any], base: ProblemSpec | None = None) -> 
     baseline = tuple((n, _num(bl, n, "baseline", dict(base.baseline)[n]))
                      for n in DESIGN_VARIABLE_NAMES)
     airfoil = _str(p, "airfoil", "problem", base.airfoil_file or "")
-    return ProblemSpec(
+    spec = ProblemSpec(
         name=_str(p, "name", "problem", base.name), variables=variables, fixed=fixed,
         mass_model=_str(p, "mass_model", "problem", base.mass_model), mass=mass, limits=limits,
         airfoil_file=airfoil or None, missions=missions,
         disturbances=Disturbances(**dist_vals), gains=gains, budget=budget, baseline=baseline,
-        prop_wash=prop_wash)
+        prop_wash=prop_wash, stall=False)
+    # the stall model's landing climbs higher; a file's own landing table keeps its bounds
+    return spec.with_stall(stall, landing_height=None if "landing" in ms else 40.0)
 
 
 def load_problem(path: str | Path) -> ProblemSpec:

@@ -120,6 +120,12 @@ class ProblemSpec:
     prop_wash : PropWash
         The switch and the parameters of the propellers' slipstream over the elevons
         (:mod:`~daimyo_mdao.components.aero.prop_wash`; default off: the paper's model).
+    stall : bool
+        The stall model (:mod:`~daimyo_mdao.components.aero.stall`): leading-edge suction
+        below the stall in the low-fidelity model, its loss beyond the stall in the
+        reality emulator (default off: the paper's models). Its landings climb higher to
+        brake: the paper's landing then needs ``z_out`` up to about 40 m
+        (:meth:`with_stall`).
     """
 
     name: str = "daimyo_tailsitter"
@@ -135,6 +141,7 @@ class ProblemSpec:
     budget: Budget = field(default_factory=Budget.quick)
     baseline: tuple[tuple[str, float], ...] = tuple(preset_design("baseline").items())
     prop_wash: PropWash = PropWash()
+    stall: bool = False
 
     def __post_init__(self) -> None:
         """Validate the whole problem (one ``BadInputError`` naming the first fault)."""
@@ -175,6 +182,8 @@ class ProblemSpec:
             raise BadInputError(f"baseline design: {exc}") from None
         if not isinstance(self.prop_wash, PropWash):
             raise BadInputError("ProblemSpec.prop_wash must be a PropWash")
+        if not isinstance(self.stall, bool):
+            raise BadInputError("ProblemSpec.stall must be true or false")
         if tuple(g.name for g in self.gains) != GAIN_NAMES:
             raise BadInputError(f"the gains must be the six of the controller, in order: "
                                 f"{', '.join(GAIN_NAMES)}")
@@ -250,6 +259,40 @@ class ProblemSpec:
         if enabled is None or bool(enabled) == self.prop_wash.enabled:
             return self
         return self.replace(prop_wash=self.prop_wash.switched(bool(enabled)))
+
+    def with_stall(self, enabled: bool | None, landing_height: float | None = 40.0
+                   ) -> "ProblemSpec":
+        """Return the problem with the stall model's switch set (None: unchanged).
+
+        Parameters
+        ----------
+        enabled : bool or None
+            The switch.
+        landing_height : float or None
+            With the stall model on, raise the upper bound of the ``landing`` mission's
+            free ``z_out`` to at least this [m] (None: leave the missions as they are).
+            With the leading-edge suction of attached flow the vehicle brakes less before
+            the stall and sheds its speed by climbing: the paper's baseline's landing
+            climbs 28 m (33.8 m when it ends near hover), beyond the paper's 20 m, and has
+            no reference within it.
+
+        Returns
+        -------
+        ProblemSpec
+        """
+        if enabled is None:
+            return self
+        out = self if bool(enabled) == self.stall else self.replace(stall=bool(enabled))
+        if not (enabled and landing_height is not None):
+            return out
+        missions = []
+        for m in out.missions:
+            if m.name == "landing":
+                free = tuple(dataclasses.replace(f, upper=max(f.upper, float(landing_height)))
+                             if f.name == "z_out" else f for f in m.free)
+                m = dataclasses.replace(m, free=free)
+            missions.append(m)
+        return out.replace(missions=tuple(missions))
 
     def replace(self, **changes: Any) -> "ProblemSpec":
         """Return a copy with some fields changed (validated again)."""

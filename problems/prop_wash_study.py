@@ -141,13 +141,14 @@ def fly_landing(design: Mapping[str, float], gains: Mapping[str, float],
         reference's attitude and thrust do not depend on the prop wash (the force
         equation has no elevon term); only its elevons do, and the controller
         recomputes those from its own model.
-    aero : {"hf", "lf", "hf-model-force", "hf-stall"}
+    aero : {"hf", "lf", "hf-model-force", "hf-model-chord", "hf-stall"}
         The flown plant: ``"hf"`` the reality emulator (AVL's kriging surrogates),
         ``"lf"`` the low-fidelity model itself (no reality gap: what is left is
         elevon authority alone), ``"hf-model-force"`` the reality emulator with the
         low-fidelity model's aerodynamic force in place of AVL's (AVL's moments, trim
         and slipstream kept; :class:`~daimyo_mdao.problems.aero_gap.ModelForceAero`): a
-        diagnostic that removes the reality gap of the force alone; ``"hf-stall"`` the
+        diagnostic that removes the reality gap of the force alone (``"hf-model-chord"``:
+        of its chordwise component alone); ``"hf-stall"`` the
         reality emulator whose chordwise force loses AVL's leading-edge suction beyond
         stall (:class:`~daimyo_mdao.problems.aero_gap.StalledAero`).
 
@@ -186,7 +187,7 @@ def fly_landing(design: Mapping[str, float], gains: Mapping[str, float],
     em = build_emulator(coefficients, airframe, models.aero.surrogates if hf else None,
                         models.aero if hf else None, Disturbances.none(),
                         emulator_settings(problem))
-    if aero in ("hf-model-force", "hf-stall"):
+    if aero not in ("hf", "lf"):
         em = Emulator(diagnostic_aero(aero, em.aero, LFAeroModel(models.coefficients)),
                       em.airframe, em.controller, em.disturbances, em.settings, em.bounds)
     res = em.fly(models.references, gains_array(dict(gains)), 1, seed, record=True,

@@ -81,7 +81,9 @@ from daimyo_mdao.components.aero.frames import (
     states_to_features,
     wing_to_body_coefficients,
 )
+from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
 from daimyo_mdao.components.aero.options import AeroOptions
+from daimyo_mdao.components.aero.stall import fit_attached_flow
 from daimyo_mdao.components.aero.surrogates import (
     AeroSurrogates,
     sample_states,
@@ -98,6 +100,7 @@ from daimyo_mdao.workers import PersistentWorker, WorkerFailure
 SCALAR_OUTPUTS: tuple[str, ...] = (
     "CL_alpha", "C_D0", "k", "alpha_star", "delta_star", "C_L_star", "C_D_star",
     "K_L", "K_D", "K_phi", "K_theta", "K_psi", "incidence", "trim_slope",
+    "K_D_attached", "K_S",
 )
 
 
@@ -118,6 +121,9 @@ SCALAR_META: dict[str, tuple[str | None, str]] = {
                          "alpha_star - C_L_star / CL_alpha (0 if not aligned)"),
     "trim_slope": (None, "Trim-schedule slope d delta_trim / d alpha = -Cm_alpha / Cm_delta "
                          "at the operating point"),
+    "K_D_attached": ("kg/m", "Stall model: chordwise drag of the fit -K_D v_x |v| + K_S v_z^2 "
+                             "to the emulator's attached flow"),
+    "K_S": ("kg/m", "Stall model: leading-edge suction coefficient of that fit"),
 }
 
 
@@ -149,6 +155,11 @@ class AeroResult:
     details : dict
         Diagnostics: alternative K's (Tal's approximation, body axes), AVL
         derivatives, neutral point, vortex count, timings [s].
+    K_D_attached, K_S : float
+        The stall model's chordwise coefficients: ``-K_D v_x |v| + K_S v_z^2`` fitted to
+        the surrogates' chordwise force in attached flow
+        (:func:`~daimyo_mdao.components.aero.stall.fit_attached_flow`; the low-fidelity
+        model's ``K_D`` and ``K_S`` when ``ProblemSpec.stall`` is on).
     """
 
     CL_alpha: float
@@ -169,6 +180,8 @@ class AeroResult:
     doe: dict = field(repr=False)
     polar: dict = field(repr=False)
     details: dict = field(repr=False)
+    K_D_attached: float = 0.0
+    K_S: float = 0.0
 
     def scalars(self) -> dict[str, float]:
         """Return the scalar results of :data:`SCALAR_OUTPUTS`."""
@@ -338,6 +351,7 @@ def _assemble(wing: WingGeometry, options: AeroOptions, avl: dict, surr: AeroSur
     k_phi = qs * b * (-ctl["dCl'/danti"]) / 2.0
     k_theta = qs * c * (-ctl["dCm/dsym"]) / 2.0
     k_psi = qs * b * ctl["dCn'/danti"] / 2.0
+    k_d_att, k_s, fit_rms = fit_attached_flow(KrigingAeroModel(surr), float(op["sym"]))
     details: dict[str, Any] = {
         "n_vortices": avl["n_vortices"],
         "CL_alpha_star": op["CL_alpha"],
@@ -353,6 +367,7 @@ def _assemble(wing: WingGeometry, options: AeroOptions, avl: dict, surr: AeroSur
         "d2CL_per_elevon": ctl["dCL/dsym"] / 2.0,
         "d2CL_tal": wing.f_con * cl_alpha,
         "timings": dict(avl["timings"]),
+        "attached_flow_fit_rms": fit_rms,
     }
     if lever_arms is not None:
         lx, ly = abs(lever_arms[0]), abs(lever_arms[1])
@@ -371,7 +386,7 @@ def _assemble(wing: WingGeometry, options: AeroOptions, avl: dict, surr: AeroSur
         trim_slope=float(-op["Cm_alpha"] / ctl["dCm/dsym"]), surrogates=surr, doe=doe,
         polar={"cl": cl, "cd": cd, "cdi": pol["cdi"], "alpha": pol["alpha"],
                "delta": pol["sym"]},
-        details=details,
+        details=details, K_D_attached=k_d_att, K_S=k_s,
     )
 
 

@@ -100,7 +100,11 @@ from daimyo_mdao.components.trajectory.flat_maps import (
     attitude_thrust_from_force,
     inputs_from_torque,
 )
-from daimyo_mdao.components.trajectory.lf_model import LFCoefficients, lf_torque
+from daimyo_mdao.components.trajectory.lf_model import (
+    LFCoefficients,
+    lf_chordwise_force,
+    lf_torque,
+)
 from daimyo_mdao.errors import BadInputError
 
 #: Lower and upper bounds of the six gains (paper Table of variables), GAIN_NAMES order.
@@ -364,7 +368,7 @@ class CascadedController:
         v_loc = np.array([R[0, i] * v[0] + R[1, i] * v[1] + R[2, i] * v[2] for i in range(3)])
         speed = np.sqrt(np.sum(v_loc * v_loc, axis=0))
         vxs = v_loc[0] * speed
-        f_x = u[0] + u[1] - c.K_D * vxs
+        f_x = u[0] + u[1] + lf_chordwise_force(v_loc[0], v_loc[2], vxs, c.K_D, c.K_S)
         f_z = -c.K_L * v_loc[2] * speed
         acc = np.array([(R[i, 0] * f_x + R[i, 2] * f_z) / c.m for i in range(3)])
         acc[2] -= G

@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from daimyo_mdao.components.trajectory.lf_model import SPEED_FLOOR_SQ, STALL_ANGLE, STALL_WIDTH
 from daimyo_mdao.jit import AVAILABLE as _NUMBA
 from daimyo_mdao.jit import cached_njit as _jit
 
@@ -41,6 +42,8 @@ SETTING_FIELDS: tuple[str, ...] = (
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
+_COS_STALLED = math.cos(STALL_ANGLE + STALL_WIDTH)
+_COS_SPAN = math.cos(STALL_ANGLE - STALL_WIDTH) - _COS_STALLED
 
 
 @_jit(error_model="numpy")
@@ -77,17 +80,28 @@ def _torque(vxs, t1, t2, d1, d2, k_phi, k_theta, k_psi, lt_y, kappa, k_mut):  # 
 
 
 @_jit(error_model="numpy")
+def _suction(vx, vz, ks):  # pragma: no cover - compiled
+    """``K_S attached_share(vx, vz) vz^2`` of one flight (``lf_model.lf_chordwise_force``)."""
+    s = _clip((vx / math.sqrt(vx * vx + vz * vz + SPEED_FLOOR_SQ) - _COS_STALLED) / _COS_SPAN,
+              0.0, 1.0)
+    return ks * (s * s * (3.0 - 2.0 * s)) * (vz * vz)
+
+
+@_jit(error_model="numpy")
 def _rates(R, v0, v1, v2, w0, w1, w2, u0, u1, u2, u3, mv):  # pragma: no cover - compiled
     """``CascadedController._rates`` of one flight: acceleration and angular acceleration."""
-    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi, kappa, kmut, g = (
+    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi, kappa, kmut, ks, g = (
         mv[0], mv[1], mv[2], mv[3], mv[4], mv[5], mv[6], mv[7], mv[8], mv[9], mv[10], mv[11],
-        mv[12])
+        mv[12], mv[13])
     l0 = R[0, 0] * v0 + R[1, 0] * v1 + R[2, 0] * v2
     l1 = R[0, 1] * v0 + R[1, 1] * v1 + R[2, 1] * v2
     l2 = R[0, 2] * v0 + R[1, 2] * v1 + R[2, 2] * v2
     speed = math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
     vxs = l0 * speed
-    f_x = u0 + u1 - kd * vxs
+    f_a = -kd * vxs
+    if ks != 0.0:
+        f_a = f_a + _suction(l0, l2, ks)
+    f_x = u0 + u1 + f_a
     f_z = -kl * l2 * speed
     a0 = (R[0, 0] * f_x + R[0, 2] * f_z) / m
     a1 = (R[1, 0] * f_x + R[1, 2] * f_z) / m
@@ -148,18 +162,18 @@ def command_rows(p, R, v, w, va, rp, rq, rv, rw, racc, rwd, gains, gamma_p, gamm
     (:data:`SETTING_FIELDS`),
     the input limits ``u_lo, u_hi (4,)``. Writes the saturated command to ``out (4, n)``.
     """
-    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi, kappa, kmut = (
+    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi, kappa, kmut, ks = (
         model[0], model[1], model[2], model[3], model[4], model[5], model[6], model[7],
-        model[8], model[9], model[10], model[11])
+        model[8], model[9], model[10], model[11], model[12])
     dt = settings[0]
     delay = settings[1] != 0.0
     air = settings[2] != 0.0
     min_fwd, max_int, max_fb, max_int_ang = settings[3], settings[4], settings[5], settings[6]
     el_trim, trim_alpha, trim_slope = settings[7], settings[8], settings[9]
     fade_lo, fade_hi, el_lim, g = settings[10], settings[11], settings[12], settings[13]
-    mv = np.empty(13)
-    mv[:12] = model[:12]
-    mv[12] = g
+    mv = np.empty(14)
+    mv[:13] = model[:13]
+    mv[13] = g
     mg = m * g
     f0_roll = 0.05 * m * g
     half_h = 0.5 * dt
@@ -270,6 +284,10 @@ def command_rows(p, R, v, w, va, rp, rq, rv, rw, racc, rwd, gains, gamma_p, gamm
         theta_c = math.atan2(b_, a_)
         thrust = ((-g2z - kd * v2z * speed) * math.sin(theta_c)
                   + (g1x + kd * v1x * speed) * math.cos(theta_c))
+        if ks != 0.0:
+            vlz = math.sin(theta_c) * v1x + math.cos(theta_c) * v2z
+            thrust = thrust - _suction(math.cos(theta_c) * v1x - math.sin(theta_c) * v2z,
+                                       vlz, ks)
         theta_c = theta_c + _TWO_PI * np.rint((theta_state[j] - theta_c) / _TWO_PI)
         if not (math.isfinite(phi_c) and math.isfinite(theta_c)):
             phi_c = phi_state[j]

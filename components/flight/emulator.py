@@ -552,6 +552,10 @@ def build_emulator(coefficients: Any, airframe: Airframe, surrogates: Any | None
     settings = EmulatorSettings() if settings is None else settings
     aero = (LFAeroModel(coefficients) if surrogates is None
             else KrigingAeroModel(surrogates, kernel=settings.kriging_kernel))
+    if settings.stall and surrogates is not None:
+        from daimyo_mdao.components.aero.stall import StalledAero
+
+        aero = StalledAero(aero, float(coefficients.K_D))
     ctrl = CascadedController(coefficients, dt=settings.dt, settings=controller_settings,
                               limits=settings.limits,
                               **(trim_kwargs(trim) if trim is not None else {}))

@@ -21,7 +21,7 @@ from daimyo_mdao.components.flight.emulator_types import (
     FlightResult,
     Slipstream,
 )
-from daimyo_mdao.components.trajectory.lf_model import MODEL_NAMES, LFCoefficients
+from daimyo_mdao.components.trajectory.lf_model import COEFF_NAMES, MODEL_NAMES, LFCoefficients
 from daimyo_mdao.errors import BadInputError
 
 #: Keys of a reference trajectory's arrays passed through OpenMDAO.
@@ -78,7 +78,7 @@ class EmulatorComp(om.ExplicitComponent):
 
     Inputs: ``gains`` (6,); per mission ``ref_<mission>_<key>`` for the keys of
     :data:`REFERENCE_KEYS` (the arrays of ``flat_ocp.ReferenceTrajectory.to_arrays``
-    on ``n_nodes`` nodes); the controller's model ``lf_coefficients`` (12,) in
+    on ``n_nodes`` nodes); the controller's model ``lf_coefficients`` (13,) in
     ``lf_model.MODEL_NAMES`` order and its elevon trim schedule ``delta_star``,
     ``alpha_star``, ``incidence``, ``trim_slope`` (the aero
     block's trimmed deflection; used with ``aero="hf"``, see
@@ -184,7 +184,9 @@ class EmulatorComp(om.ExplicitComponent):
                     val = np.linspace(0.0, 1.0, shape[0])
                 self.add_input(f"ref_{name}_{key}", val=val, units=units.get(key),
                                desc=f"Reference {key} of mission {name}")
-        self.add_input("lf_coefficients", val=np.concatenate([np.ones(10), np.zeros(2)]),
+        self.add_input("lf_coefficients",
+                       val=np.concatenate([np.ones(len(COEFF_NAMES)),
+                                           np.zeros(len(MODEL_NAMES) - len(COEFF_NAMES))]),
                        desc="Controller model " + " ".join(MODEL_NAMES))
         self.add_input("mass", val=1.0, units="kg", desc="Flown vehicle mass")
         self.add_input("inertia", val=np.eye(3), units="kg*m**2", desc="Flown inertia tensor")

@@ -309,6 +309,12 @@ class EmulatorSettings:
         (:class:`~daimyo_mdao.components.aero.kriging_model.KrigingAeroModel`): the
         compiled kernel where it applies (``"auto"``), or NumPy's passes, the path
         every evaluation flew before the kernel (the same numbers to about 1e-8).
+    stall : bool
+        The stall model (:mod:`~daimyo_mdao.components.aero.stall`): the HF surrogates'
+        chordwise force loses AVL's leading-edge suction beyond the stall
+        (:class:`~daimyo_mdao.components.aero.stall.StalledAero`, with the
+        low-fidelity model's ``K_D``). False: AVL's attached flow at every angle (the
+        paper's emulator).
     """
 
     control_rate: float = 100.0
@@ -317,6 +323,7 @@ class EmulatorSettings:
     limits: ActuatorLimits = PAPER_LIMITS
     blas_threads: int | None = 1
     kriging_kernel: str = "auto"
+    stall: bool = False
 
     def __post_init__(self):
         """Validate."""

@@ -26,12 +26,14 @@ from daimyo_mdao.components.flight.emulator_types import (
     Airframe,
 )
 from daimyo_mdao.components.flight.plant_kernel import body_rows, motion_rows
+from daimyo_mdao.components.trajectory.lf_model import lf_chordwise_force
 
 
 class LFAeroModel:
     """The paper's low-fidelity phi-theory aerodynamics (Eq. forces), thrust excluded.
 
-    ``f = (-K_D vx |v|, 0, -K_L vz |v|)``,
+    ``f = (-K_D vx |v| + K_S s vz^2, 0, -K_L vz |v|)`` (``s`` the stall model's share of
+    attached flow; ``K_S = 0``, the paper's model, without it),
     ``tau = (K_phi vx |v| (d2 - d1), K_theta vx |v| (d1 + d2), K_psi vx |v| (d2 - d1))``
     with ``v`` the air-relative body-frame velocity. It is the aerodynamic part
     of :func:`~daimyo_mdao.components.trajectory.lf_model.lf_force_torque` (a test checks
@@ -41,13 +43,14 @@ class LFAeroModel:
     Parameters
     ----------
     coefficients : LFCoefficients
-        Any object with attributes ``K_L K_D K_phi K_theta K_psi``.
+        Any object with attributes ``K_L K_D K_phi K_theta K_psi`` (and optionally ``K_S``).
     """
 
     def __init__(self, coefficients: Any):
         self.coefficients = coefficients
         self._k = tuple(float(getattr(coefficients, n))
                         for n in ("K_L", "K_D", "K_phi", "K_theta", "K_psi"))
+        self._k_s = float(getattr(coefficients, "K_S", 0.0))
 
     def force_torque(
         self, v_local: np.ndarray, omega_local: np.ndarray, delta: np.ndarray
@@ -60,7 +63,8 @@ class LFAeroModel:
         d1, d2 = delta[:, 0], delta[:, 1]
         diff = d2 - d1
         zero = np.zeros_like(vx)
-        f = np.stack([-k_d * vxs, zero, -k_l * vz * speed], axis=1)
+        f = np.stack([lf_chordwise_force(vx, vz, vxs, k_d, self._k_s), zero,
+                      -k_l * vz * speed], axis=1)
         tau = np.stack([k_phi * vxs * diff, k_theta * vxs * (d1 + d2), k_psi * vxs * diff], axis=1)
         return f, tau
 
@@ -79,7 +83,7 @@ class LFAeroModel:
         diff = d2 - d1
         f = np.empty((3, vx.size))
         tau = np.empty((3, vx.size))
-        f[0] = -k_d * vxs
+        f[0] = lf_chordwise_force(vx, vz, vxs, k_d, self._k_s)
         f[1] = 0.0
         f[2] = -k_l * vz * speed
         tau[0] = k_phi * vxs * diff

@@ -2,9 +2,11 @@
 
 The flat map sends the flat output ``sigma = (x, y, z, psi)`` and its derivatives to the
 state ``xi = (p_global, q, v_global, omega_local)`` and the input ``u = (T1, T2, delta1,
-delta2)``. All CasADi functions take the coefficient vector ``c`` (12,) in the order of
+delta2)``. All CasADi functions take the coefficient vector ``c`` (13,) in the order of
 :data:`~daimyo_mdao.components.trajectory.lf_model.MODEL_NAMES` (``LFCoefficients.to_array()``):
-the paper's ten coefficients, then the prop wash's ``kappa`` and ``K_muT`` (0 without it).
+the paper's ten coefficients, then the prop wash's ``kappa`` and ``K_muT`` (0 without it)
+and the stall model's suction ``K_S`` (0 without it; it changes only the thrust, along
+whose axis it acts: :func:`~daimyo_mdao.components.trajectory.lf_model.lf_chordwise_force`).
 With prop wash the elevons see ``w_i = v_x |v| + kappa T_j``
 (:func:`~daimyo_mdao.components.trajectory.lf_model.lf_torque`): the force equation
 holds no elevon term, so roll, pitch and total thrust are those of the paper's flat
@@ -28,7 +30,10 @@ from daimyo_mdao.components.trajectory.flat_maps import (
 )
 from daimyo_mdao.components.trajectory.lf_model import (
     MODEL_NAMES,
+    SPEED_FLOOR_SQ,
     LFCoefficients,
+    attached_share,
+    lf_chordwise_force,
     lf_elevons,
     lf_torque,
 )
@@ -37,13 +42,6 @@ from daimyo_mdao.components.trajectory.lf_model import (
 N_COEFF: int = len(MODEL_NAMES)
 
 
-#: Added to ``|v|^2`` under the square root of the airspeed: below the resolution of any
-#: airspeed above 1e-92 m/s (the sum rounds back to ``|v|^2``: the values are bit for bit
-#: those of ``sqrt(|v|^2)``), it keeps the chain-rule derivatives of ``|v|`` (``v / |v|``,
-#: ``1 / |v|^3``) finite at zero airspeed, where the phi-theory terms ``v_i |v|`` are
-#: continuously differentiable and the factors of ``v`` send those derivatives to 0 (hover
-#: with prop wash).
-SPEED_FLOOR_SQ: float = 1e-200
 
 
 def _speed(v):
@@ -57,7 +55,7 @@ def _split(c):
 
 def _sym_attitude_thrust(f, psi, v, c, b):
     """Symbolic roll, pitch, thrust, and the intermediate frames (``b`` = roll branch)."""
-    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi, kappa, kmut = _split(c)
+    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi, kappa, kmut, ks = _split(c)
     cps, sps = ca.cos(psi), ca.sin(psi)
     f1x = cps * f[0] + sps * f[1]
     f1y = -sps * f[0] + cps * f[1]
@@ -75,8 +73,10 @@ def _sym_attitude_thrust(f, psi, v, c, b):
     b_ = -(f2z + kl * v2z * speed)
     theta = ca.atan2(b_, a_)
     cth, sth = ca.cos(theta), ca.sin(theta)
-    thrust = (-f2z - kd * v2z * speed) * sth + (f1x + kd * v1x * speed) * cth
     v_loc = ca.vertcat(cth * v1x - sth * v2z, v2y, sth * v1x + cth * v2z)
+    # T = m a_x - F_x,aero along the thrust axis; the suction term is 0 for K_S = 0
+    thrust = ((-f2z - kd * v2z * speed) * sth + (f1x + kd * v1x * speed) * cth
+              - ks * attached_share(v_loc[0], v_loc[2]) * (v_loc[2] * v_loc[2]))
     return phi, theta, thrust, v_loc, speed
 
 
@@ -91,7 +91,7 @@ def _sym_rates_matrix(phi, theta):
 
 
 def _sym_inputs_from_torque(tau, thrust, v_loc, c):
-    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi, kappa, kmut = _split(c)
+    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi, kappa, kmut, ks = _split(c)
     vxs = v_loc[0] * _speed(v_loc)
     diff = (kpsi / kphi * tau[0] - tau[2]) / (2 * lty)
     t1, t2 = 0.5 * thrust + diff, 0.5 * thrust - diff
@@ -111,13 +111,14 @@ def _sym_rotation(q):
 
 def lf_force_torque_sym(xi, u, c, wind=None):
     """Symbolic twin of :func:`lf_force_torque` (CasADi SX/MX column vectors)."""
-    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi, kappa, kmut = _split(c)
+    m, ixx, iyy, izz, lty, kl, kd, kphi, ktheta, kpsi, kappa, kmut, ks = _split(c)
     r = _sym_rotation(xi[3:6])
     v_air = xi[6:9] if wind is None else xi[6:9] - wind
     v_loc = ca.mtimes(r.T, v_air)
     speed = _speed(v_loc)
     vxs = v_loc[0] * speed
-    f_loc = ca.vertcat(u[0] + u[1] - kd * vxs, 0, -kl * v_loc[2] * speed)
+    f_x = lf_chordwise_force(v_loc[0], v_loc[2], vxs, kd, ks)
+    f_loc = ca.vertcat(u[0] + u[1] + f_x, 0, -kl * v_loc[2] * speed)
     tau = ca.vertcat(*lf_torque(vxs, u[0], u[1], u[2], u[3], kphi, ktheta, kpsi, lty, kappa,
                                 kmut))
     return ca.mtimes(r, f_loc), tau
@@ -256,8 +257,8 @@ def evaluate_flat_map(
     ----------
     z : ndarray, shape (N, 15)
         Node inputs (:data:`FLAT_INPUT_NAMES`).
-    c : LFCoefficients or ndarray (12,)
-        Model coefficients (10 entries: no prop wash).
+    c : LFCoefficients or ndarray (13,)
+        Model coefficients (10 entries: no prop wash; 12: no stall model).
     branch : ndarray, shape (N,)
         Roll branch ``+-1`` per node.
     with_jac : bool
@@ -269,14 +270,14 @@ def evaluate_flat_map(
         Outputs (:data:`FLAT_OUTPUT_NAMES`); angles in ``(-pi, pi]``.
     jac : ndarray, shape (N, 24, 15)
         Only with ``with_jac``: ``d out / d z`` per node.
-    jac_c : ndarray, shape (N, 24, 12)
+    jac_c : ndarray, shape (N, 24, 13)
         Only with ``with_jac``: ``d out / d c`` per node.
     """
     z = np.asarray(z, dtype=float)
     n = z.shape[0]
     carr = c.to_array() if isinstance(c, LFCoefficients) else np.asarray(c, dtype=float)
-    if carr.size == N_COEFF - 2:  # the paper's ten coefficients: no prop wash
-        carr = np.concatenate([carr, np.zeros(2)])
+    if carr.size < N_COEFF:  # 10: the paper's (no prop wash), 12: no stall model
+        carr = np.concatenate([carr, np.zeros(N_COEFF - carr.size)])
     fun = _mapped(n, with_jac)
     cm = np.repeat(carr[:, None], n, axis=1)
     res = fun(z.T, cm, np.asarray(branch, dtype=float).reshape(1, n))

@@ -28,6 +28,7 @@ import numpy as np
 
 from daimyo_mdao.components.trajectory.lf_model import (
     LFCoefficients,
+    attached_share,
     lf_elevons,
 )
 
@@ -125,6 +126,10 @@ def attitude_thrust_from_force(
     thrust = (-f2z - c.K_D * v2z * speed) * np.sin(theta) + (f1x + c.K_D * v1x * speed) * np.cos(
         theta
     )
+    if c.K_S != 0.0:   # the stall model's suction along the thrust axis (lf_chordwise_force)
+        vlx = np.cos(theta) * v1x - np.sin(theta) * v2z
+        vlz = np.sin(theta) * v1x + np.cos(theta) * v2z
+        thrust = thrust - c.K_S * attached_share(vlx, vlz) * (vlz * vlz)
     if theta_prev is not None:
         tp = np.asarray(theta_prev, dtype=float)
         theta = theta + 2.0 * np.pi * np.round((tp - theta) / (2.0 * np.pi))

@@ -38,16 +38,30 @@ COEFF_NAMES: tuple[str, ...] = (
 PROP_WASH_NAMES: tuple[str, ...] = ("kappa", "K_muT")
 
 
-#: Order of the coefficient vector ``c`` (12,) used by the CasADi functions and passed
-#: between the blocks: :data:`COEFF_NAMES` then :data:`PROP_WASH_NAMES`.
-MODEL_NAMES: tuple[str, ...] = COEFF_NAMES + PROP_WASH_NAMES
+#: The stall model's coefficient (:func:`lf_chordwise_force`): 0 without it, the paper's
+#: model.
+STALL_NAMES: tuple[str, ...] = ("K_S",)
+
+
+#: Order of the coefficient vector ``c`` (13,) used by the CasADi functions and passed
+#: between the blocks: :data:`COEFF_NAMES`, :data:`PROP_WASH_NAMES`, :data:`STALL_NAMES`.
+MODEL_NAMES: tuple[str, ...] = COEFF_NAMES + PROP_WASH_NAMES + STALL_NAMES
+
+#: Angle of attack [rad] at which the stall model (:func:`attached_share`) has lost half
+#: of the leading-edge suction: 12 deg, a typical stall of a thick reflexed flying-wing
+#: section at the Reynolds numbers of a 1 m drone.
+STALL_ANGLE: float = math.radians(12.0)
+
+#: Half width [rad] of the stall model's blend: the suction is whole up to
+#: ``STALL_ANGLE - STALL_WIDTH`` (9 deg) and gone from ``STALL_ANGLE + STALL_WIDTH`` (15 deg).
+STALL_WIDTH: float = math.radians(3.0)
 
 
 #: Units of the coefficients (SI).
 COEFF_UNITS: dict[str, str] = {
     "m": "kg", "I_xx": "kg*m**2", "I_yy": "kg*m**2", "I_zz": "kg*m**2", "lT_y": "m",
     "K_L": "kg/m", "K_D": "kg/m", "K_phi": "kg", "K_theta": "kg", "K_psi": "kg",
-    "kappa": "m/kg", "K_muT": "m",
+    "kappa": "m/kg", "K_muT": "m", "K_S": "kg/m",
 }
 
 
@@ -56,9 +70,9 @@ _STRICTLY_POSITIVE = ("m", "I_xx", "I_yy", "I_zz", "lT_y", "K_L", "K_phi", "K_th
 
 # K_psi (yaw per differential elevon) may take either sign: AVL gives a small adverse
 # (negative) value for some planforms, and the allocation only uses K_psi / K_phi.
-# kappa (prop wash) takes either sign too: PropWash gives kappa >= 0, the emulator flies a
-# slipstream only for kappa > 0, and a finite-difference check of the flat maps steps
-# about kappa = 0.
+# kappa (prop wash) and K_S (stall model) take either sign too: PropWash gives kappa >= 0
+# and the attached-flow fit K_S >= 0, the emulator flies a slipstream only for kappa > 0,
+# and a finite-difference check of the flat maps steps about kappa = 0 and K_S = 0.
 _NON_NEGATIVE = ("K_D",)
 
 
@@ -83,6 +97,10 @@ class LFCoefficients:
         propeller in front of it [m/kg] (0: the paper's model; see :func:`lf_torque`).
     K_muT : float
         Prop wash: pitching moment (nose down) per newton of total thrust [m].
+    K_S : float
+        Stall model: leading-edge suction, the chordwise force ``K_S v_z^2`` of attached
+        flow below the stall [kg/m] (0: the paper's model; see
+        :func:`lf_chordwise_force`).
     """
 
     m: float
@@ -97,6 +115,7 @@ class LFCoefficients:
     K_psi: float
     kappa: float = 0.0
     K_muT: float = 0.0
+    K_S: float = 0.0
 
     @classmethod
     def from_mapping(cls, d: Mapping[str, Any], allow_extra: bool = False) -> "LFCoefficients":
@@ -106,7 +125,7 @@ class LFCoefficients:
         ----------
         d : mapping
             ``m I_xx I_yy I_zz lT_y K_L K_D K_phi K_theta K_psi`` (SI), optionally the
-            prop-wash ``kappa`` and ``K_muT`` (default 0).
+            prop-wash ``kappa`` and ``K_muT`` and the stall model's ``K_S`` (default 0).
         allow_extra : bool
             Ignore other keys instead of refusing them (default False).
 
@@ -119,7 +138,7 @@ class LFCoefficients:
         ------
         BadInputError
             A key is missing or unknown, a value is not a finite number, or breaks
-            ``m, I, lT_y, K_L, K_phi, K_theta > 0`` or ``K_D >= 0`` (``K_psi``,
+            ``m, I, lT_y, K_L, K_phi, K_theta > 0`` or ``K_D >= 0`` (``K_psi``, ``K_S``,
             ``kappa`` and ``K_muT`` may take either sign).
         """
         if not isinstance(d, Mapping):
@@ -131,11 +150,12 @@ class LFCoefficients:
         if extra and not allow_extra:
             raise BadInputError(
                 f"unknown low-fidelity coefficient(s): {', '.join(map(str, extra))} "
-                f"(expected {' '.join(COEFF_NAMES)}, optionally {' '.join(PROP_WASH_NAMES)})"
+                f"(expected {' '.join(COEFF_NAMES)}, optionally "
+                f"{' '.join(PROP_WASH_NAMES + STALL_NAMES)})"
             )
         vals: dict[str, float] = {}
         for n in MODEL_NAMES:
-            if n not in d:  # an optional prop-wash coefficient
+            if n not in d:  # an optional prop-wash or stall coefficient
                 continue
             v = d[n]
             if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
@@ -163,25 +183,36 @@ class LFCoefficients:
         """True when a prop-wash coefficient is non-zero."""
         return self.kappa != 0.0 or self.K_muT != 0.0
 
+    @property
+    def has_stall(self) -> bool:
+        """True when the stall model's suction coefficient is non-zero."""
+        return self.K_S != 0.0
+
     def to_dict(self) -> dict[str, float]:
         """Return the coefficients as a plain dictionary (SI).
 
-        The keys are :data:`COEFF_NAMES`, and :data:`PROP_WASH_NAMES` when the model
-        has prop wash (so a model without it writes what it always wrote).
+        The keys are :data:`COEFF_NAMES`, :data:`PROP_WASH_NAMES` when the model has prop
+        wash and :data:`STALL_NAMES` when it has the stall model (so a model without them
+        writes what it always wrote).
         """
-        names = MODEL_NAMES if self.has_prop_wash else COEFF_NAMES
+        names = COEFF_NAMES + (PROP_WASH_NAMES if self.has_prop_wash else ()) + (
+            STALL_NAMES if self.has_stall else ())
         return {k: float(v) for k, v in asdict(self).items() if k in names}
 
     def to_array(self) -> np.ndarray:
-        """Return the coefficients as a (12,) array in :data:`MODEL_NAMES` order."""
+        """Return the coefficients as a (13,) array in :data:`MODEL_NAMES` order."""
         return np.array([getattr(self, n) for n in MODEL_NAMES], dtype=float)
 
     @classmethod
     def from_array(cls, arr: np.ndarray) -> "LFCoefficients":
-        """Inverse of :meth:`to_array` (validated); 10 entries: no prop wash."""
+        """Inverse of :meth:`to_array` (validated).
+
+        10 entries: no prop wash; 12: no stall model (the vectors of earlier versions).
+        """
         arr = np.asarray(arr, dtype=float).reshape(-1)
-        if arr.size not in (len(COEFF_NAMES), len(MODEL_NAMES)):
-            raise BadInputError(f"expected {len(MODEL_NAMES)} (or {len(COEFF_NAMES)}) "
+        sizes = (len(COEFF_NAMES), len(COEFF_NAMES + PROP_WASH_NAMES), len(MODEL_NAMES))
+        if arr.size not in sizes:
+            raise BadInputError(f"expected {len(MODEL_NAMES)} (or {sizes[1]} or {sizes[0]}) "
                                 f"coefficients, got {arr.size}")
         return cls.from_mapping(dict(zip(MODEL_NAMES, arr.tolist())))
 
@@ -286,6 +317,82 @@ def blowing_thrust(t):
     return 0.5 * (t + abs(t))
 
 
+#: Added to ``|v|^2`` under the square root of the airspeed: below the resolution of any
+#: airspeed above 1e-92 m/s (the sum rounds back to ``|v|^2``: the values are bit for bit
+#: those of ``sqrt(|v|^2)``), it keeps the chain-rule derivatives of ``|v|`` (``v / |v|``,
+#: ``1 / |v|^3``) finite at zero airspeed, where the phi-theory terms ``v_i |v|`` are
+#: continuously differentiable and the factors of ``v`` send those derivatives to 0 (hover
+#: with prop wash).
+SPEED_FLOOR_SQ: float = 1e-200
+
+
+def _is_casadi(x) -> bool:
+    return type(x).__module__.split(".")[0] == "casadi"
+
+
+def attached_share(vx, vz):
+    """Share of the leading-edge suction the flow keeps: 1 attached, 0 stalled.
+
+    A smoothstep (continuous slope) in ``cos(alpha) = v_x / |(v_x, v_z)|`` from 1 at
+    ``|alpha| = STALL_ANGLE - STALL_WIDTH`` (9 deg) to 0 at ``STALL_ANGLE + STALL_WIDTH``
+    (15 deg; half at 12.4 deg); reversed flow (``v_x < 0``) and zero airspeed count as
+    stalled. The cosine, with :data:`SPEED_FLOOR_SQ` under its root, keeps the
+    derivatives finite at zero airspeed (hover), where ``atan2``'s are not. Written once
+    for numpy and CasADi.
+
+    Parameters
+    ----------
+    vx, vz : array_like or casadi.SX
+        Body-frame air velocity along the chord and normal to it [m/s].
+
+    Returns
+    -------
+    array_like or casadi.SX
+        The share, shaped as the inputs.
+    """
+    c_lo = math.cos(STALL_ANGLE + STALL_WIDTH)
+    span = math.cos(STALL_ANGLE - STALL_WIDTH) - c_lo
+    if _is_casadi(vx) or _is_casadi(vz):
+        import casadi as ca
+
+        cos_a = vx / ca.sqrt(vx * vx + vz * vz + SPEED_FLOOR_SQ)
+        s = ca.fmin(ca.fmax((cos_a - c_lo) / span, 0.0), 1.0)
+    else:
+        cos_a = vx / np.sqrt(vx * vx + vz * vz + SPEED_FLOOR_SQ)
+        s = np.clip((cos_a - c_lo) / span, 0.0, 1.0)
+    return s * s * (3.0 - 2.0 * s)
+
+
+def lf_chordwise_force(vx, vz, vxs, k_d, k_s):
+    """Aerodynamic force along the thrust axis (body x) of the model, thrust excluded.
+
+    The paper's phi-theory drag ``-K_D v_x |v|``, plus with the stall model the
+    leading-edge suction of attached flow, ``K_S v_z^2`` times :func:`attached_share`:
+    the chordwise part of a resultant that stands perpendicular to the air velocity (a
+    lift ``K_S V^2 sin(alpha)`` tilted forward by ``alpha``), lost beyond the stall, where
+    a wing, like a flat plate, feels only a force normal to its surface. With ``K_S = 0``
+    (a float) the paper's term to the last bit. Written once for numpy and CasADi.
+
+    Parameters
+    ----------
+    vx, vz : array_like or casadi.SX
+        Body-frame air velocity along the chord and normal to it [m/s].
+    vxs : array_like or casadi.SX
+        ``v_x |v|`` [m^2/s^2].
+    k_d, k_s : float or casadi.SX
+        ``K_D`` and ``K_S`` [kg/m].
+
+    Returns
+    -------
+    array_like or casadi.SX
+        Force [N], positive forward.
+    """
+    drag = -k_d * vxs
+    if isinstance(k_s, (int, float)) and k_s == 0.0:
+        return drag
+    return drag + k_s * attached_share(vx, vz) * (vz * vz)
+
+
 def lf_torque(vxs, t1, t2, d1, d2, k_phi, k_theta, k_psi, lt_y, kappa, k_mut):
     """Torque of Eq. (forces) with prop wash, written once for numpy and CasADi.
 
@@ -375,8 +482,9 @@ def lf_force_torque(
     speed = np.linalg.norm(v_loc, axis=-1)
     vxs = v_loc[..., 0] * speed
     t1, t2, d1, d2 = u[..., 0], u[..., 1], u[..., 2], u[..., 3]
+    f_x = lf_chordwise_force(v_loc[..., 0], v_loc[..., 2], vxs, c.K_D, c.K_S)
     f_loc = np.stack(
-        [t1 + t2 - c.K_D * vxs, np.zeros_like(vxs), -c.K_L * v_loc[..., 2] * speed], axis=-1
+        [t1 + t2 + f_x, np.zeros_like(vxs), -c.K_L * v_loc[..., 2] * speed], axis=-1
     )
     tau = np.stack(lf_torque(vxs, t1, t2, d1, d2, c.K_phi, c.K_theta, c.K_psi, c.lT_y,
                              c.kappa, c.K_muT), axis=-1)

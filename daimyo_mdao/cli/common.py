@@ -147,10 +147,18 @@ PROP_WASH_HELP = ("model the propellers' slipstream over the elevons (on) or not
                   "paper's model); default: the problem file's [vehicle] prop_wash (off)")
 
 
+#: Help of ``--stall on|off`` (``daimyo fly``, ``daimyo run``).
+STALL_HELP = ("the stall model (on): leading-edge suction below the stall in the "
+              "low-fidelity model, none beyond it in the emulator, and a landing that may "
+              "climb to 40 m; off: the paper's models; default: the problem file's "
+              "[vehicle] stall (off)")
+
+
 def problem_of(args: argparse.Namespace) -> Any:
     """Return the problem of ``--problem`` (the paper's without it); bad files are bad input.
 
-    A ``--prop-wash on|off`` of the command sets the problem's prop-wash switch.
+    A ``--prop-wash on|off`` of the command sets the problem's prop-wash switch, a
+    ``--stall on|off`` its stall model (:meth:`ProblemSpec.with_stall`).
     """
     from daimyo_mdao.problems.problem_file import load_problem
     from daimyo_mdao.problems.problem_spec import ProblemSpec
@@ -158,7 +166,9 @@ def problem_of(args: argparse.Namespace) -> Any:
     path = getattr(args, "problem", None)
     problem = ProblemSpec.paper() if path is None else load_problem(path)
     switch = getattr(args, "prop_wash", None)
-    return problem if switch is None else problem.with_prop_wash(switch == "on")
+    problem = problem if switch is None else problem.with_prop_wash(switch == "on")
+    stall = getattr(args, "stall", None)
+    return problem if stall is None else problem.with_stall(stall == "on")
 
 
 def budget_of(spec: str, problem: Any) -> Any:

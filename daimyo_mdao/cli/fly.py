@@ -22,6 +22,7 @@ import numpy as np
 from daimyo_mdao.cli.common import (
     BUDGET_METAVAR,
     PROP_WASH_HELP,
+    STALL_HELP,
     add_design_option,
     add_json_option,
     add_problem_option,
@@ -69,6 +70,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="tune the gains first (FCP, Bayesian optimisation); --gains is unused")
     add_problem_option(p)
     p.add_argument("--prop-wash", choices=("on", "off"), default=None, help=PROP_WASH_HELP)
+    p.add_argument("--stall", choices=("on", "off"), default=None, help=STALL_HELP)
     p.add_argument("--budget", default="paper", metavar=BUDGET_METAVAR,
                    help="settings of the design evaluation (aero DoE, trajectory nodes, "
                         "samples, tuning budget): a named budget, 'problem' (the problem "

@@ -10,6 +10,7 @@ from pathlib import Path
 from daimyo_mdao.cli.common import (
     BUDGET_METAVAR,
     PROP_WASH_HELP,
+    STALL_HELP,
     add_problem_option,
     add_subcommand,
     budget_of,
@@ -71,6 +72,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         failure="the run failed")
     add_run_options(p)
     p.add_argument("--prop-wash", choices=("on", "off"), default=None, help=PROP_WASH_HELP)
+    p.add_argument("--stall", choices=("on", "off"), default=None, help=STALL_HELP)
     p.add_argument("--ranks", type=_ranks, default=1, metavar="N",
                    help="run on N MPI processes (default 1: serial): starts the MPI launcher "
                         "of the environment (the same as mpiexec -n N with the options Open MPI "
@@ -113,6 +115,8 @@ def relaunch_command(args: argparse.Namespace) -> list[str]:
         cmd += ["--problem", str(args.problem)]
     if args.prop_wash is not None:
         cmd += ["--prop-wash", args.prop_wash]
+    if getattr(args, "stall", None) is not None:
+        cmd += ["--stall", args.stall]
     if args.resume:
         cmd.append("--resume")
     return cmd

@@ -25,6 +25,8 @@ from daimyo_mdao.errors import BadInputError
 C0 = LFCoefficients.from_paper("baseline")
 #: The same vehicle with a slipstream (prop wash in the prediction and the allocation).
 C_WASH = dataclasses.replace(C0, kappa=0.004, K_muT=0.003)
+#: The same vehicle with the stall model's suction (the chordwise force and the thrust map).
+C_STALL = dataclasses.replace(C0, K_D=0.0026, K_S=0.38)
 GAINS = np.array([1294.0, 12.5, 2000.0, 0.51, 0.13, 0.0])
 
 pytestmark = pytest.mark.skipif(not controller_kernel.AVAILABLE, reason="numba not installed")
@@ -83,7 +85,7 @@ def _random_case(rng: np.random.Generator, n: int):
     return meas, ref, gains, state
 
 
-@pytest.mark.parametrize("coeffs", [C0, C_WASH], ids=["paper", "prop_wash"])
+@pytest.mark.parametrize("coeffs", [C0, C_WASH, C_STALL], ids=["paper", "prop_wash", "stall"])
 @pytest.mark.parametrize("settings", [
     ControllerSettings(), ControllerSettings(delay_compensation=False),
     ControllerSettings(use_air_data=False)], ids=["default", "no_delay", "ground_speed"])
@@ -128,7 +130,7 @@ def test_strided_views_of_the_emulator_batch():
         np.testing.assert_array_equal(_bits(s_fast[key][..., 30:]), _bits(state[key][..., 30:]))
 
 
-@pytest.mark.parametrize("coeffs", [C0, C_WASH], ids=["paper", "prop_wash"])
+@pytest.mark.parametrize("coeffs", [C0, C_WASH, C_STALL], ids=["paper", "prop_wash", "stall"])
 def test_whole_flights_equal_bit_for_bit(coeffs):
     refs = [accelerating_turn(C0, T=2.0), climbing_weave(C0, T=2.0)]
     gains = np.array([GAINS, GAINS * 0.7, [2000.0, 40.0, 2000.0, 0.8, 1.0, 0.3]])

@@ -232,7 +232,7 @@ def test_flat_map_at_hover_finite_with_exact_jacobians():
     num_c = np.zeros_like(jac_c)
     for k in range(carr.size):
         dc = np.zeros(carr.size)
-        dc[k] = 1e-6 * abs(carr[k])
+        dc[k] = 1e-6 * (abs(carr[k]) or 1.0)   # the stall model's K_S = 0: an absolute step
         num_c[:, k] = (np.asarray(fj(z, carr + dc, 1.0)[0]).ravel()
                        - np.asarray(fj(z, carr - dc, 1.0)[0]).ravel()) / (2 * dc[k])
     assert np.allclose(jac_c, num_c, rtol=1e-5, atol=1e-6)
@@ -241,7 +241,7 @@ def test_flat_map_at_hover_finite_with_exact_jacobians():
     out, _, jac_c = (np.asarray(a) for a in fj(zf, carr, 1.0))
     for k in (10, 11):
         dc = np.zeros(carr.size)
-        dc[k] = 1e-6 * abs(carr[k])
+        dc[k] = 1e-6 * (abs(carr[k]) or 1.0)   # the stall model's K_S = 0: an absolute step
         fd = (np.asarray(fj(zf, carr + dc, 1.0)[0]).ravel()
               - np.asarray(fj(zf, carr - dc, 1.0)[0]).ravel()) / (2 * dc[k])
         assert np.allclose(jac_c[:, k], fd, rtol=1e-5, atol=1e-8)

@@ -34,7 +34,7 @@ KEY_CLASSES = (
 PAGES = ("index", "getting_started", "architecture", "own_drone", "scale", "results",
          "reproduction", "known_issues", "cli", "api", "changelog", "blocks/geometry",
          "blocks/aero", "blocks/trajectory", "blocks/flight", "blocks/prop_wash",
-         "blocks/bo_driver")
+         "blocks/stall", "blocks/bo_driver")
 
 
 @pytest.fixture(scope="module")
@@ -107,6 +107,8 @@ def test_pages_state_what_the_issue_asks(site):
     wash = _text(site, "blocks/prop_wash")
     assert "prop_wash = true" in wash and "--prop-wash on|off" in wash
     assert "Descent through the own wake" in wash
+    stall = _text(site, "blocks/stall")
+    assert "stall = true" in stall and "--stall on|off" in stall and "K_D_attached" in stall
     issues = _text(site, "known_issues")
     assert "landing" in issues and "elevon" in issues
     assert "K_phi" in _text(site, "blocks/aero")

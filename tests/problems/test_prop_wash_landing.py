@@ -144,3 +144,36 @@ def test_hover_end_landing_halved_once_the_force_gap_is_removed(hover_models):
     assert figs["on"].rms_attitude_error_last < 0.5 * figs["paper"].rms_attitude_error_last
     assert figs["on"].elevon_limit_time < 0.5 * figs["paper"].elevon_limit_time
     assert figs["on"].end_speed < 2.0                     # near the reference's 1.41 m/s
+
+
+#: D1 of the earlier reference run (``git show 4794d9f:results/paper/summary.json``), a
+#: Pareto design whose elevons run short in the landing, and its tuned gains.
+D1 = {"c_sym": 0.46122547747786724, "c_fus": 0.212273332237162, "c_tip": 0.1,
+      "x_fus": 0.11805334718070133, "x_tip": 0.4210795704846742, "y_fus": 0.1,
+      "y_tip": 0.4573058977690058, "z_fus": 0.01, "z_tip": 0.01,
+      "gamma_fus": -2.573126725183798, "gamma_tip": -3.5428324368953277, "f_con": 0.75}
+D1_GAINS = {"kq_p": 119.58235267444884, "kq_d": 17.715019775063542,
+            "kq_i": 1368.4225386297373, "kp_p": 0.7751403284736867,
+            "kp_d": 1.6250168957199709, "kp_i": 0.298025936306931}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("which", ["baseline", "D1"])
+def test_stall_model_hover_end_landing_halved_by_the_slipstream(which):
+    # With the stall model in both models (suction below the stall in the low-fidelity
+    # model, none beyond it in the emulator) the two agree on the chordwise force, the
+    # vehicle arrives where its reference does, and the slipstream more than halves the
+    # attitude error over the last second of the landing that ends near hover, with the
+    # elevons less on their limit, in the reality emulator itself.
+    design, gains = (preset_design("baseline"), GAINS) if which == "baseline" else (D1, D1_GAINS)
+    problem = ProblemSpec.paper().replace(missions=(hover_landing(),)).with_stall(True)
+    models, res = fly_landing(design, gains, True, problem)
+    assert models.coefficients.K_S > 0.2 and models.coefficients.K_D < 0.004
+    on = landing_figures(models, res, PAPER_LIMITS.elevon)
+    _, res_paper = fly_landing(design, gains, True, problem, models=models,
+                               vehicle_prop_wash=False)
+    paper = landing_figures(models, res_paper, PAPER_LIMITS.elevon)
+    assert on.success and paper.success
+    assert on.rms_attitude_error_last < 0.5 * paper.rms_attitude_error_last
+    assert on.elevon_limit_time < paper.elevon_limit_time
+    assert on.final_position_error < 2.5 and on.end_speed < 2.5   # on its reference
