@@ -126,12 +126,15 @@ def _sweeps(names: list[str], path: Path, record: dict, stall: bool = False) -> 
                                        missions=["landing"], problem=problem))
         sweeps.append((name, sw))
         print(f"{name}: force at {sw.speed:g} m/s, chordwise (forward) and normal (-z) [N]: "
-              "alpha, emulator x, model x, stalled emulator x, emulator -z, model -z")
-        for i in range(0, sw.alpha.size, 6):
+              "alpha, emulator x, model x, stall model's emulator x and model x, "
+              "emulator -z, model -z")
+        every = max(1, int(round(math.radians(15.0) / float(sw.alpha[1] - sw.alpha[0]))))
+        for i in range(0, sw.alpha.size, every):
             print(f"  {math.degrees(sw.alpha[i]):5.1f} {sw.fx_hf[i]:8.2f} {sw.fx_lf[i]:8.2f} "
-                  f"{sw.fx_stalled[i]:8.2f} {-sw.fz_hf[i]:8.2f} {-sw.fz_lf[i]:8.2f}")
+                  f"{sw.fx_stalled[i]:8.2f} {sw.fx_lf_stall[i]:8.2f} {-sw.fz_hf[i]:8.2f} "
+                  f"{-sw.fz_lf[i]:8.2f}")
         record[f"{name}/force_sweep"] = {k: np.asarray(getattr(sw, k)).tolist() for k in (
-            "alpha", "fx_lf", "fz_lf", "fx_hf", "fz_hf", "fx_stalled")}
+            "alpha", "fx_lf", "fz_lf", "fx_hf", "fz_hf", "fx_stalled", "fx_lf_stall")}
     print(f"wrote {plot_force_sweep(sweeps, path)}")
 
 

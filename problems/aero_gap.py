@@ -22,6 +22,7 @@ They are diagnostics of the reality gap; the plant a run flies is the reality em
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -31,7 +32,6 @@ import numpy as np
 from daimyo_mdao.components.aero.stall import StalledAero
 from daimyo_mdao.components.attitude import euler_to_rotation
 from daimyo_mdao.components.flight.plant import LFAeroModel
-from daimyo_mdao.components.trajectory.lf_model import attached_share
 from daimyo_mdao.problems.emulator_check import DesignModels
 
 __all__ = ["PLANTS", "AlphaSweep", "ForceGap", "ModelForceAero", "StalledAero",
@@ -216,10 +216,12 @@ class AlphaSweep:
     alpha : ndarray
         Angles of attack [rad].
     fx_lf, fz_lf, fx_hf, fz_hf : ndarray
-        Chordwise (body x, positive forward) and normal (body z) force of the
-        low-fidelity model and of the emulator [N].
-    fx_stalled : ndarray
-        Chordwise force of :class:`StalledAero` [N].
+        Chordwise (body x, positive forward) and normal (body z) force of the paper's
+        low-fidelity model and of the paper's emulator (AVL) [N].
+    fx_lf_stall, fx_stalled : ndarray
+        Chordwise force of the stall model's two models: the low-fidelity model with the
+        aero block's ``K_D_attached`` and ``K_S``, and :class:`StalledAero` [N] (their
+        normal force is the paper's pair's).
     """
 
     speed: float
@@ -229,11 +231,15 @@ class AlphaSweep:
     fx_hf: np.ndarray
     fz_hf: np.ndarray
     fx_stalled: np.ndarray
+    fx_lf_stall: np.ndarray
 
 
 def force_sweep(models: DesignModels, speed: float = 15.0,
                 alpha: np.ndarray | None = None) -> AlphaSweep:
     """Evaluate both models' forces from 0 to 90 deg of angle of attack at one speed.
+
+    The paper's pair and the stall model's pair alike, whatever the problem's switch
+    (from the aero block's ``K_D``, ``K_D_attached`` and ``K_S``).
 
     Parameters
     ----------
@@ -242,7 +248,7 @@ def force_sweep(models: DesignModels, speed: float = 15.0,
     speed : float
         Airspeed [m/s].
     alpha : ndarray, optional
-        Angles [rad] (default 0 to 90 deg by 2.5 deg, inside the AVL DoE's -30 to 90 deg).
+        Angles [rad] (default 0 to 90 deg by 0.5 deg, inside the AVL DoE's -30 to 90 deg).
 
     Returns
     -------
@@ -250,19 +256,22 @@ def force_sweep(models: DesignModels, speed: float = 15.0,
     """
     from daimyo_mdao.components.aero.kriging_model import KrigingAeroModel
 
-    a = np.radians(np.arange(0.0, 90.01, 2.5)) if alpha is None else np.asarray(alpha, float)
+    a = np.radians(np.arange(0.0, 90.01, 0.5)) if alpha is None else np.asarray(alpha, float)
     v = np.stack([speed * np.cos(a), np.zeros_like(a), speed * np.sin(a)], axis=1)
     w = np.zeros_like(v)
     d = np.zeros((a.size, 2))
-    hf = KrigingAeroModel(models.aero.surrogates)
-    lf = LFAeroModel(models.coefficients)
-    trim = d + float(models.aero.delta_star)
+    aero = models.aero
+    hf = KrigingAeroModel(aero.surrogates)
+    paper = dataclasses.replace(models.coefficients, K_D=float(aero.K_D), K_S=0.0)
+    stall = dataclasses.replace(paper, K_D=float(aero.K_D_attached), K_S=float(aero.K_S))
+    trim = d + float(aero.delta_star)
     f_hf, _ = hf.force_torque(v, w, trim)
-    f_lf, _ = lf.force_torque(v, w, d)
-    keep = attached_share(v[:, 0], v[:, 2])
-    fx_st = keep * f_hf[:, 0] + (1.0 - keep) * (-models.coefficients.K_D * v[:, 0] * speed)
+    f_lf, _ = LFAeroModel(paper).force_torque(v, w, d)
+    f_st, _ = StalledAero(hf, stall.K_D).force_torque(v, w, trim)
+    f_lf_st, _ = LFAeroModel(stall).force_torque(v, w, d)
     return AlphaSweep(speed=float(speed), alpha=a, fx_lf=f_lf[:, 0], fz_lf=f_lf[:, 2],
-                      fx_hf=f_hf[:, 0], fz_hf=f_hf[:, 2], fx_stalled=fx_st)
+                      fx_hf=f_hf[:, 0], fz_hf=f_hf[:, 2], fx_stalled=f_st[:, 0],
+                      fx_lf_stall=f_lf_st[:, 0])
 
 
 def plot_force_sweep(sweeps: Sequence[tuple[str, AlphaSweep]], path: str | Path) -> Path:
@@ -281,32 +290,36 @@ def plot_force_sweep(sweeps: Sequence[tuple[str, AlphaSweep]], path: str | Path)
     """
     import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from daimyo_mdao import plot_style
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig, (ax_x, ax_z) = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig = plot_style.new_figure(15, 4.4)
+    ax_x, ax_zoom, ax_z = fig.subplots(1, 3)
+    colours = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (label, sw) in enumerate(sweeps):
         col = colours[i % len(colours)]
         deg = np.degrees(sw.alpha)
-        ax_x.plot(deg, sw.fx_hf, color=col, label=f"{label}: emulator (AVL)")
-        ax_x.plot(deg, sw.fx_lf, "--", color=col, label=f"{label}: phi-theory model")
-        ax_x.plot(deg, sw.fx_stalled, ":", color=col, label=f"{label}: AVL, suction lost "
-                                                          f"beyond stall")
+        for ax in (ax_x, ax_zoom):
+            ax.plot(deg, sw.fx_hf, color=col, label=f"{label}: emulator (AVL)")
+            ax.plot(deg, sw.fx_lf, "--", color=col, label=f"{label}: phi-theory model")
+            ax.plot(deg, sw.fx_stalled, ":", color=col, lw=2.0,
+                    label=f"{label}, stall model: emulator (suction lost beyond stall)")
+            ax.plot(deg, sw.fx_lf_stall, "-.", color=col,
+                    label=f"{label}, stall model: phi-theory model with suction")
         ax_z.plot(deg, -sw.fz_hf, color=col, label=f"{label}: emulator (AVL)")
         ax_z.plot(deg, -sw.fz_lf, "--", color=col, label=f"{label}: phi-theory model")
+    near = [np.concatenate([sw.fx_lf, sw.fx_stalled, sw.fx_lf_stall]) for _, sw in sweeps]
+    lo, hi = float(np.min(np.concatenate(near))), float(np.max(np.concatenate(near)))
+    pad = 0.15 * (hi - lo + 1e-9)
+    ax_zoom.set_xlim(0.0, 30.0)
+    ax_zoom.set_ylim(lo - pad, hi + pad)
+    ax_zoom.set_title("the same, 0 to 30 deg", fontsize=9)
     speeds = sorted({sw.speed for _, sw in sweeps})
     ax_x.set_ylabel("chordwise force, body x, forward [N]")
     ax_z.set_ylabel("normal force, body -z [N]")
-    for ax in (ax_x, ax_z):
+    for ax in (ax_x, ax_zoom, ax_z):
         ax.set_xlabel("angle of attack [deg]")
-        ax.grid(True, alpha=0.3)
+        plot_style.light_grid(ax)
     ax_x.legend(fontsize=7)
     fig.suptitle(f"aerodynamic force at {', '.join(f'{s:g}' for s in speeds)} m/s "
                  f"(no sideslip, no rotation, trimmed elevons)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return plot_style.save_figure(fig, path, formats=("png",))[0]

@@ -68,6 +68,15 @@ def test_force_sweep_of_the_baseline_shows_avl_suction_up_to_90_deg():
     deg = np.degrees(sw.alpha)
     assert np.all(sw.fx_hf[deg >= 10.0] > 0.5)
     assert sw.fx_hf[-1] > 20.0 * abs(sw.fx_hf[0])
-    np.testing.assert_allclose(sw.fx_stalled[deg >= 15.01], sw.fx_lf[deg >= 15.01],
-                               rtol=1e-14, atol=1e-14)       # no suction beyond the stall
+    # the stall model's pair: the same chordwise force in attached flow (the fit), the
+    # same drag beyond the stall, where neither has suction left
+    a = models.aero
+    beyond = deg >= 15.01
+    np.testing.assert_allclose(sw.fx_stalled[beyond], sw.fx_lf_stall[beyond], rtol=1e-12)
+    np.testing.assert_allclose(sw.fx_stalled[beyond],
+                               -a.K_D_attached * 100.0 * np.cos(sw.alpha[beyond]), rtol=1e-12)
     assert np.all(sw.fx_stalled[deg <= 8.99] == sw.fx_hf[deg <= 8.99])
+    attached = deg <= 8.99
+    assert np.max(np.abs(sw.fx_lf_stall[attached] - sw.fx_hf[attached])) < 0.3
+    assert np.max(np.abs(sw.fx_lf[attached] - sw.fx_hf[attached])) > 0.3
+    assert a.K_S > 0.2 and 0.0 < a.K_D_attached < a.K_D
