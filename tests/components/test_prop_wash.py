@@ -7,6 +7,7 @@ import math
 import numpy as np
 import openmdao.api as om
 import pytest
+from fd_checks import central_jacobian
 from openmdao.utils.assert_utils import assert_check_partials
 from scipy.integrate import solve_ivp
 
@@ -221,20 +222,11 @@ def test_flat_map_at_hover_finite_with_exact_jacobians():
     assert np.all(np.isfinite(out)) and np.all(np.isfinite(jac)) and np.all(np.isfinite(jac_c))
     assert out[OUT["T_total"]] == pytest.approx(C0.m * G, rel=1e-12)
     assert abs(out[OUT["delta1"]]) < math.radians(15)
-    h = 1e-6
-    num = np.zeros_like(jac)
-    for k in range(15):
-        dz = np.zeros(15)
-        dz[k] = h
-        num[:, k] = (np.asarray(fj(z + dz, carr, 1.0)[0]).ravel()
-                     - np.asarray(fj(z - dz, carr, 1.0)[0]).ravel()) / (2 * h)
+    num = central_jacobian(lambda zz: fj(zz, carr, 1.0)[0], z, 1e-6)
     assert np.allclose(jac, num, rtol=1e-5, atol=1e-6)
-    num_c = np.zeros_like(jac_c)
-    for k in range(carr.size):
-        dc = np.zeros(carr.size)
-        dc[k] = 1e-6 * (abs(carr[k]) or 1.0)   # the stall model's K_S = 0: an absolute step
-        num_c[:, k] = (np.asarray(fj(z, carr + dc, 1.0)[0]).ravel()
-                       - np.asarray(fj(z, carr - dc, 1.0)[0]).ravel()) / (2 * dc[k])
+    # relative steps; the stall model's K_S = 0 takes an absolute one
+    num_c = central_jacobian(lambda cc: fj(z, cc, 1.0)[0], carr,
+                             1e-6 * np.where(carr != 0.0, np.abs(carr), 1.0))
     assert np.allclose(jac_c, num_c, rtol=1e-5, atol=1e-6)
     # and in forward flight with prop wash (the kappa and K_muT columns included)
     zf = np.concatenate([[20, 1, 2], np.random.default_rng(6).normal(size=9), [0.3, 0.2, 0.1]])

@@ -7,6 +7,7 @@ import casadi as ca
 import numpy as np
 import openmdao.api as om
 import pytest
+from fd_checks import central_jacobian
 
 from daimyo_mdao.components.aero.stall import FIT_ANGLES, StalledAero, fit_attached_flow
 from daimyo_mdao.components.constants import G
@@ -151,20 +152,12 @@ def test_flat_map_jacobians_with_suction_match_finite_differences(z0):
         z[9] = 5.0
     out, jac, jac_c = (np.asarray(a) for a in fj(z, carr, 1.0))
     assert np.all(np.isfinite(jac)) and np.all(np.isfinite(jac_c))
-    h = 1e-6
-    num = np.zeros_like(jac)
-    for k in range(15):
-        dz = np.zeros(15)
-        dz[k] = h
-        num[:, k] = (np.asarray(fj(z + dz, carr, 1.0)[0]).ravel()
-                     - np.asarray(fj(z - dz, carr, 1.0)[0]).ravel()) / (2 * h)
+    num = central_jacobian(lambda zz: fj(zz, carr, 1.0)[0], z, 1e-6)
     np.testing.assert_allclose(jac, num, rtol=1e-5, atol=1e-6)
     k_s = len(carr) - 1
-    dc = np.zeros(carr.size)
-    dc[k_s] = 1e-6
-    num_c = (np.asarray(fj(z, carr + dc, 1.0)[0]).ravel()
-             - np.asarray(fj(z, carr - dc, 1.0)[0]).ravel()) / 2e-6
-    np.testing.assert_allclose(jac_c[:, k_s], num_c, rtol=1e-5, atol=1e-6)
+    num_c = central_jacobian(lambda ks: fj(z, np.concatenate([carr[:k_s], ks]), 1.0)[0],
+                             carr[k_s:], 1e-6)
+    np.testing.assert_allclose(jac_c[:, k_s:], num_c, rtol=1e-5, atol=1e-6)
     if z0 == "forward":
         assert abs(jac_c[OUT["T_total"], k_s]) > 1e-3      # the suction moves the thrust
 
