@@ -273,7 +273,7 @@ class ProblemSpec:
             free ``z_out`` to at least this [m] (None: leave the missions as they are).
             With the leading-edge suction of attached flow the vehicle brakes less before
             the stall and sheds its speed by climbing: the paper's baseline's landing
-            climbs 28 m (33.8 m when it ends near hover), beyond the paper's 20 m, and has
+            climbs 28.0 m (33.2 m when it ends near hover), beyond the paper's 20 m, and has
             no reference within it.
 
         Returns

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from daimyo_mdao.components.trajectory.lf_model import STALL_ANGLE, STALL_WIDTH, attached_share
+from daimyo_mdao.components.trajectory.lf_model import attached_share
 
 __all__ = ["FIT_ANGLES", "FIT_SPEEDS", "StalledAero", "fit_attached_flow"]
 
@@ -98,10 +98,6 @@ class StalledAero:
         Chordwise drag coefficient of the stalled wing [kg/m] (the low-fidelity model's
         ``K_D``).
     """
-
-    #: The angles of the blend [rad] (the low-fidelity model's).
-    stall_angle = STALL_ANGLE
-    stall_width = STALL_WIDTH
 
     def __init__(self, hf: Any, k_d: float):
         if not (math.isfinite(k_d) and k_d >= 0.0):

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from daimyo_mdao.components.trajectory.lf_model import SPEED_FLOOR_SQ, STALL_ANGLE, STALL_WIDTH
+from daimyo_mdao.components.trajectory.lf_model import COS_ATTACHED, COS_STALLED, SPEED_FLOOR_SQ
 from daimyo_mdao.jit import AVAILABLE as _NUMBA
 from daimyo_mdao.jit import cached_njit as _jit
 
@@ -42,8 +42,7 @@ SETTING_FIELDS: tuple[str, ...] = (
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
-_COS_STALLED = math.cos(STALL_ANGLE + STALL_WIDTH)
-_COS_SPAN = math.cos(STALL_ANGLE - STALL_WIDTH) - _COS_STALLED
+_COS_SPAN = COS_ATTACHED - COS_STALLED
 
 
 @_jit(error_model="numpy")
@@ -82,7 +81,7 @@ def _torque(vxs, t1, t2, d1, d2, k_phi, k_theta, k_psi, lt_y, kappa, k_mut):  # 
 @_jit(error_model="numpy")
 def _suction(vx, vz, ks):  # pragma: no cover - compiled
     """``K_S attached_share(vx, vz) vz^2`` of one flight (``lf_model.lf_chordwise_force``)."""
-    s = _clip((vx / math.sqrt(vx * vx + vz * vz + SPEED_FLOOR_SQ) - _COS_STALLED) / _COS_SPAN,
+    s = _clip((vx / math.sqrt(vx * vx + vz * vz + SPEED_FLOOR_SQ) - COS_STALLED) / _COS_SPAN,
               0.0, 1.0)
     return ks * (s * s * (3.0 - 2.0 * s)) * (vz * vz)
 

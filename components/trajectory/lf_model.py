@@ -56,6 +56,11 @@ STALL_ANGLE: float = math.radians(12.0)
 #: ``STALL_ANGLE - STALL_WIDTH`` (9 deg) and gone from ``STALL_ANGLE + STALL_WIDTH`` (15 deg).
 STALL_WIDTH: float = math.radians(3.0)
 
+#: ``cos(alpha)`` at the ends of the stall model's blend (:func:`attached_share`): fully
+#: stalled at or below ``COS_STALLED`` (15 deg), fully attached from ``COS_ATTACHED`` (9 deg).
+COS_STALLED: float = math.cos(STALL_ANGLE + STALL_WIDTH)
+COS_ATTACHED: float = math.cos(STALL_ANGLE - STALL_WIDTH)
+
 
 #: Units of the coefficients (SI).
 COEFF_UNITS: dict[str, str] = {
@@ -350,8 +355,7 @@ def attached_share(vx, vz):
     array_like or casadi.SX
         The share, shaped as the inputs.
     """
-    c_lo = math.cos(STALL_ANGLE + STALL_WIDTH)
-    span = math.cos(STALL_ANGLE - STALL_WIDTH) - c_lo
+    c_lo, span = COS_STALLED, COS_ATTACHED - COS_STALLED
     if _is_casadi(vx) or _is_casadi(vz):
         import casadi as ca
 
